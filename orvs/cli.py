@@ -1,0 +1,85 @@
+"""The `orvs` command line: one program, a subcommand group per use case.
+
+Each group lives in the package that owns it and exposes
+``register(subparsers) -> None``; groups are imported only when named on the
+command line (or for `--help`), so `orvs` starts fast and a broken tool cannot
+break the others.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+from collections.abc import Sequence
+
+from orvs.errors import OrvsError
+
+# group name -> (module, one-line help). The one place that knows the tools.
+GROUPS: dict[str, tuple[str, str]] = {
+    "fw": ("orvs.fwtool", "firmware: build, flash, monitor, bench"),
+    "link-budget": ("link_budget.cli", "link budget: range, noise, sweep, plot, bench"),
+    "cal": ("orvs_cal.cli", "bench calibration: plan, run, fit, write, report, noise, bench"),
+    "validate": ("orvs_validate.cli", "post-flight validation: run, bench"),
+    "ahrs": ("orvs_validate.ahrs_cli", "reference attitude estimator: run, magcal, bench"),
+    "sim": ("orvs_sim.cli", "virtual bench: cnc, sensor, flight"),
+}
+
+
+def _available() -> dict[str, tuple[str, str]]:
+    """Groups whose module exists in this installation."""
+    out = {}
+    for name, (mod, text) in GROUPS.items():
+        if importlib.util.find_spec(mod.rsplit(".", 1)[0]) is None:
+            continue
+        try:
+            if importlib.util.find_spec(mod) is None:
+                continue
+        except ModuleNotFoundError:
+            continue
+        out[name] = (mod, text)
+    return out
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="orvs",
+        description="ORVS optical reference-vector sensor tools. "
+        "Every command that computes figures has --json.",
+    )
+    sub = parser.add_subparsers(dest="group", metavar="GROUP")
+    for name, (mod, text) in _available().items():
+        if only is not None and name != only:
+            sub.add_parser(name, help=text)
+            continue
+        module = importlib.import_module(mod)
+        p = sub.add_parser(name, help=text, description=text)
+        module.register(p.add_subparsers(dest="command", metavar="COMMAND"))
+        p.set_defaults(_group_parser=p)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    group = next((a for a in args_list if not a.startswith("-")), None)
+    parser = build_parser(only=group if group in GROUPS else None)
+    args = parser.parse_args(args_list)
+    func = getattr(args, "func", None)
+    if func is None:
+        gp = getattr(args, "_group_parser", None)
+        (gp or parser).print_help()
+        return 2 if args_list else 0
+    try:
+        rc = func(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except OrvsError as exc:
+        print(f"orvs: error: {exc}", file=sys.stderr)
+        return 2
+    return int(rc or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,39 @@
+/* Run-time configuration of the measurement core. Defaults come from
+ * hardware/frontend.toml through the generated orvs_board.h, so the board file
+ * stays the one source of every hardware number. */
+#ifndef ORVS_CONFIG_H
+#define ORVS_CONFIG_H
+
+#include <stdint.h>
+
+typedef enum { ORVS_EST_RECTIFIED = 0, ORVS_EST_LOCKIN = 1, ORVS_EST_COUNT } orvs_estimator_t;
+typedef enum { ORVS_PLAN_THESIS = 0, ORVS_PLAN_SIMULTANEOUS = 1, ORVS_PLAN_COUNT } orvs_plan_kind_t;
+
+typedef struct {
+    float beacon_hz;          /* nominal beacon modulation frequency [Hz] (1000) */
+    float freq_tol;           /* lock-in search range, fraction of beacon_hz (>= 0.03) */
+    float adc_rate_sps;       /* conversions per second on the SPI bus, all channels (~94e3) */
+    uint16_t sat_low;         /* a sample < sat_low saturates its pair (2) */
+    uint16_t sat_high;        /* a sample > sat_high saturates its pair (65533) */
+    float stage_gain_ratio;   /* stage-3 / stage-2 gain at beacon_hz (45): stage-2 amplitudes
+                                 are reported in stage-3-equivalent counts */
+    float focal_length_m;     /* lens focal length [m] (nominal model) */
+    float detector_half_m;    /* half the PSD's active width L/2 [m] */
+    float fov_half_rad;       /* half field of view [rad] */
+    float thesis_window_s;    /* thesis plan: one pair's window (2.1e-3 s) */
+    float sim_periods;        /* simultaneous plan: window length in beacon periods (2) */
+    float min_snr;            /* amplitude SNR below which an axis has NO_SIGNAL */
+    uint8_t estimator;        /* orvs_estimator_t */
+    uint8_t plan;             /* orvs_plan_kind_t */
+    uint8_t windows_averaged; /* frames combined per output measurement (>= 1) */
+    uint8_t _pad;
+} orvs_config_t;
+
+/* Board defaults (from the generated orvs_board.h). */
+void orvs_config_default(orvs_config_t *cfg);
+
+/* 0 if every field is in range, else a negative code naming the first bad field
+ * (ORVS_CFG_E_*); the core refuses to run on a bad config. */
+int orvs_config_check(const orvs_config_t *cfg);
+
+#endif

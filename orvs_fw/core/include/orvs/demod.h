@@ -1,0 +1,35 @@
+/* Amplitude estimators over the samples of one channel pair, each sample at its
+ * true time. Exposed one by one so they can be tested against numpy oracles. */
+#ifndef ORVS_DEMOD_H
+#define ORVS_DEMOD_H
+
+#include <stdint.h>
+#include "orvs/frame.h"
+
+typedef struct {
+    float amp[2];     /* amplitude of channel a, channel b [counts] */
+    float noise_var;  /* per-window estimate of the variance of amp[0]+amp[1] [counts^2] */
+    float freq_hz;    /* frequency used */
+    float t_centre_ns;/* mean sample time of the pair [ns from frame t0] */
+    uint16_t n[2];    /* samples used per channel */
+    uint8_t saturated;/* any sample of the pair outside [sat_low, sat_high] */
+    uint8_t _pad;
+} orvs_pair_est_t;
+
+/* Thesis estimator: per channel, mean removal then the mean absolute deviation
+ * (the listing sums; dividing by the count only rescales both channels alike). */
+void orvs_demod_rectified(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
+                          uint16_t sat_low, uint16_t sat_high, orvs_pair_est_t *out);
+
+/* Quadrature lock-in: least-squares fit of offset + cos + sin at freq_hz over the
+ * longest whole number of periods, at each sample's true time; phase from the
+ * pair's sum, each channel projected on it (unbiased at low SNR). */
+void orvs_demod_lockin(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float freq_hz,
+                       uint16_t sat_low, uint16_t sat_high, orvs_pair_est_t *out);
+
+/* Frequency search: the frequency in [f0(1-tol), f0(1+tol)] that maximises the
+ * pair-sum's quadrature power, refined by parabolic interpolation. */
+float orvs_demod_track_freq(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
+                            float f0_hz, float tol);
+
+#endif

@@ -1,0 +1,62 @@
+/* From a frame to a measurement: amplitudes, stage selection, ratio, SNR,
+ * calibrated angles and status. Pure arithmetic over the frame; all state that
+ * carries across frames (tracked beacon frequency, noise estimate, stage choice
+ * of the next frame, averaging) is in orvs_state_t, passed by pointer. */
+#ifndef ORVS_MEASURE_H
+#define ORVS_MEASURE_H
+
+#include <stdint.h>
+#include "orvs/config.h"
+#include "orvs/frame.h"
+#include "orvs/plan.h"
+#include "orvs/caltable.h"
+#include "orvs/status.h"
+
+typedef struct {
+    uint64_t t_us;         /* time of the measurement: centre of its samples, us since boot */
+    uint32_t seq;          /* output sequence number */
+    uint32_t status;       /* orvs_status_bit */
+    float amp[4];          /* A1x, A2x, A1y, A2y [stage-3-equivalent ADC counts] */
+    float xm, ym;          /* raw ratios (A1 - A2) / (A1 + A2), in [-1, 1] */
+    float angle_x, angle_y;/* [rad], sensor frame, atan2(ux, uz) / atan2(uy, uz) */
+    float snr_x, snr_y;    /* amplitude SNR of each pair's sum [linear] */
+    float sigma_x, sigma_y;/* 1-sigma of angle_x / angle_y from the SNR [rad] */
+    float freq_hz;         /* beacon frequency used (tracked by lockin) */
+    float xy_skew_us;      /* centre of the Y samples minus centre of the X samples [us] */
+    uint16_t n_samples;    /* samples used */
+    uint8_t stage_x;       /* 3, 2, or 0 when saturated */
+    uint8_t stage_y;
+    uint8_t estimator;     /* orvs_estimator_t used */
+    uint8_t plan;          /* orvs_plan_kind_t used */
+    uint8_t windows;       /* frames combined */
+    uint8_t _pad;
+} orvs_measurement_t;
+
+typedef struct {
+    orvs_plan_state_t plan;
+    float freq_hz;          /* tracked beacon frequency */
+    float noise_var[2];     /* smoothed noise variance per axis (counts^2) */
+    uint32_t frames;        /* frames processed */
+    uint32_t out_seq;       /* next output sequence number */
+    uint32_t bad_frames;    /* frames with BAD_INPUT or OVERRUN */
+    /* averaging accumulator over cfg->windows_averaged frames */
+    float acc_amp[4];
+    float acc_w[2];
+    uint64_t acc_t_us;
+    uint32_t acc_status;
+    uint8_t acc_n;
+    uint8_t _pad[3];
+} orvs_state_t;
+
+void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st);
+
+/* Process one frame. table may be NULL (uncalibrated). Returns 1 when *out holds
+ * a new measurement (every cfg->windows_averaged frames), 0 otherwise. Updates
+ * st->plan so the next frame samples the right stages. Never writes NaN/Inf. */
+int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
+                       orvs_state_t *st, const orvs_frame_t *f, orvs_measurement_t *out);
+
+/* Nominal lens model, used when uncalibrated: tan(angle) = xm * L/2 / f. */
+float orvs_nominal_angle(const orvs_config_t *cfg, float ratio);
+
+#endif

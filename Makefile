@@ -81,7 +81,7 @@ lint:
 	$(VENV)/bin/ruff format --check .
 
 test-py:
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 format: venv
 	$(VENV)/bin/ruff format .

@@ -26,6 +26,8 @@ if(ORVS_SANITIZE AND NOT CMAKE_CROSSCOMPILING)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# Targets other parts link against: orvs_core (static, core/include public, generated
+# orvs_board.h), orvs_mavlink (INTERFACE, generated MAVLink C headers), orvs_app (static).
 add_subdirectory(core)       # portable DSP: plans, estimators, stage, ratio, table, status
 add_subdirectory(protocol)   # MAVLink dialect -> generated C headers (mavgen)
 add_subdirectory(app)        # portable service: MAVLink output, parameters, table upload

@@ -1,7 +1,13 @@
 #!/usr/bin/env bash
-# The virtual bench end to end. Each step writes into $OUT and says where.
+# The virtual bench end to end. Each step in scripts/demo.d/ (run in name order)
+# writes into $OUT and prints where its outputs are.
 set -euo pipefail
-OUT=${1:-out}
+OUT=$(realpath -m "${1:-out}")
 mkdir -p "$OUT"
-ORVS=.venv/bin/orvs
-echo "== outputs in $(realpath "$OUT")"
+export OUT ORVS="$PWD/.venv/bin/orvs"
+for step in scripts/demo.d/*.sh; do
+  [ -e "$step" ] || continue
+  echo "== $(basename "$step" .sh)"
+  bash "$step"
+done
+echo "== all outputs are in $OUT"

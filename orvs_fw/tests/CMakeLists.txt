@@ -1,0 +1,1 @@
+# tests: see the owning module's README; targets defined here are named in orvs_fw/CMakeLists.txt

@@ -1,0 +1,12 @@
+"""The one flight simulator of truth: trajectories over a beacon in Dryden
+turbulence (`truth`), and the Appendix 4.2 sensor error models (`sensors`).
+
+May import: ``orvs``. Used by ``orvs_validate`` (reference attitude estimator,
+synthetic flights) and ``orvs_sim``'s synthetic logs.
+"""
+
+from __future__ import annotations
+
+from orvs_sim.aircraft.truth import Airframe, Truth, TruthConfig, simulate_truth
+
+__all__ = ["Airframe", "Truth", "TruthConfig", "simulate_truth"]

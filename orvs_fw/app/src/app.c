@@ -1,0 +1,623 @@
+/* orvs_app: measurement output, HEARTBEAT / ORVS_STATUS, parameters and the
+ * calibration table service over MAVLink (see include/orvs_app/app.h). */
+#include "orvs_app/app.h"
+
+#include <string.h>
+
+#include "orvs/status.h"
+
+#define PARAM_ID_LEN 16u
+#define TABLE_CHUNK 200u
+#define RAW_CHUNK 64u
+#define US_PER_S 1000000u
+#define OUT_RATE_MAX_HZ 1000.0f
+#define AVG_MAX 50.0f
+
+static const char *const k_param_names[ORVS_APP_P_COUNT] = {
+    "ORVS_ESTIMATOR", "ORVS_PLAN", "ORVS_OUT_RATE", "ORVS_AVG", "ORVS_LT_EN", "ORVS_RAW_EN",
+};
+
+/* ---- output ------------------------------------------------------------ */
+
+static void send_msg(orvs_app_t *app)
+{
+    uint8_t buf[MAVLINK_MAX_PACKET_LEN];
+    uint16_t len = mavlink_msg_to_send_buffer(buf, &app->tx_msg);
+    if (app->io != NULL && app->io->write != NULL) {
+        app->io->write(app->io->ctx, buf, len);
+    }
+}
+
+static void send_param(orvs_app_t *app, unsigned i)
+{
+    char id[PARAM_ID_LEN];
+    memset(id, 0, sizeof id);
+    /* param_id is 16 chars, NUL-terminated only when shorter: mavgen copies all 16 */
+    memcpy(id, k_param_names[i], strlen(k_param_names[i]));
+    mavlink_msg_param_value_pack_status(app->sysid, app->compid, &app->tx_status, &app->tx_msg,
+                                        id, app->params[i], MAV_PARAM_TYPE_REAL32,
+                                        (uint16_t)ORVS_APP_P_COUNT, (uint16_t)i);
+    send_msg(app);
+}
+
+static void send_table_ack(orvs_app_t *app, uint32_t offset, uint32_t crc, uint8_t result)
+{
+    mavlink_msg_orvs_table_ack_pack_status(app->sysid, app->compid, &app->tx_status,
+                                           &app->tx_msg, offset, app->upload.table_id, crc,
+                                           result);
+    send_msg(app);
+}
+
+/* ---- parameters -------------------------------------------------------- */
+
+static int is_int_in(float v, float lo, float hi)
+{
+    /* NaN fails every comparison, so it is refused here too */
+    if (!(v >= lo && v <= hi)) {
+        return 0;
+    }
+    return (float)(int32_t)v == v;
+}
+
+static int param_valid(unsigned i, float v)
+{
+    switch (i) {
+    case ORVS_APP_P_ESTIMATOR: return is_int_in(v, 0.0f, (float)(ORVS_EST_COUNT - 1));
+    case ORVS_APP_P_PLAN: return is_int_in(v, 0.0f, (float)(ORVS_PLAN_COUNT - 1));
+    case ORVS_APP_P_OUT_RATE: return v >= 0.0f && v <= OUT_RATE_MAX_HZ;
+    case ORVS_APP_P_AVG: return is_int_in(v, 1.0f, AVG_MAX);
+    case ORVS_APP_P_LT_EN:
+    case ORVS_APP_P_RAW_EN: return is_int_in(v, 0.0f, 1.0f);
+    default: return 0;
+    }
+}
+
+/* Re-initialise the core after a configuration change, keeping the counters
+ * and the output sequence so the stream stays continuous. */
+static void core_restart(orvs_app_t *app)
+{
+    uint32_t frames = app->core.frames, seq = app->core.out_seq, bad = app->core.bad_frames;
+    orvs_state_init(&app->cfg, &app->core);
+    app->core.frames = frames;
+    app->core.out_seq = seq;
+    app->core.bad_frames = bad;
+}
+
+/* Apply parameter i = v. 0 ok, -2 out of range (nothing changed). */
+static int param_apply(orvs_app_t *app, unsigned i, float v)
+{
+    if (!param_valid(i, v)) {
+        return -2;
+    }
+    orvs_config_t cfg = app->cfg;
+    switch (i) {
+    case ORVS_APP_P_ESTIMATOR: cfg.estimator = (uint8_t)v; break;
+    case ORVS_APP_P_PLAN: cfg.plan = (uint8_t)v; break;
+    case ORVS_APP_P_AVG: cfg.windows_averaged = (uint8_t)v; break;
+    default: break;
+    }
+    if (memcmp(&cfg, &app->cfg, sizeof cfg) != 0) {
+        if (orvs_config_check(&cfg) != 0) {
+            return -2;
+        }
+        app->cfg = cfg;
+        core_restart(app);
+    }
+    if (i == ORVS_APP_P_OUT_RATE) {
+        app->next_out_us = 0; /* restart the decimation schedule at the next measurement */
+    }
+    app->params[i] = v;
+    return 0;
+}
+
+static int param_find(const char *id, size_t maxlen)
+{
+    for (unsigned i = 0; i < ORVS_APP_P_COUNT; i++) {
+        size_t n = strlen(k_param_names[i]);
+        if (n <= maxlen && memcmp(id, k_param_names[i], n) == 0 && (n == maxlen || id[n] == '\0')) {
+            return (int)i;
+        }
+    }
+    return -1;
+}
+
+const char *orvs_app_param_name(unsigned i)
+{
+    return i < ORVS_APP_P_COUNT ? k_param_names[i] : NULL;
+}
+
+int orvs_app_param_set(orvs_app_t *app, const char *name, float value)
+{
+    int i = param_find(name, strlen(name));
+    if (i < 0) {
+        return -1;
+    }
+    return param_apply(app, (unsigned)i, value);
+}
+
+/* ---- calibration table -------------------------------------------------- */
+
+static uint32_t rd_u32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+
+/* Size a table claims in its header, 0 if buf does not start like a table. */
+static uint32_t table_claimed_size(const uint8_t *buf, uint32_t len)
+{
+    if (len < ORVS_CAL_HEADER_SIZE || memcmp(buf, ORVS_CAL_MAGIC, 4) != 0) {
+        return 0;
+    }
+    uint32_t nx = (uint32_t)buf[8] | ((uint32_t)buf[9] << 8);
+    uint32_t ny = (uint32_t)buf[10] | ((uint32_t)buf[11] << 8);
+    if (nx > ORVS_CAL_MAX_N || ny > ORVS_CAL_MAX_N) {
+        return 0;
+    }
+    return ORVS_CAL_HEADER_SIZE + 8u * nx * ny + 4u;
+}
+
+static uint8_t table_result(int rc)
+{
+    switch (rc) {
+    case ORVS_CAL_OK: return ORVS_TABLE_RESULT_COMMITTED;
+    case ORVS_CAL_E_CRC: return ORVS_TABLE_RESULT_ERR_CRC;
+    case ORVS_CAL_E_FOV: return ORVS_TABLE_RESULT_ERR_FOV;
+    case ORVS_CAL_E_SIZE: return ORVS_TABLE_RESULT_ERR_SIZE;
+    default: return ORVS_TABLE_RESULT_ERR_FORMAT;
+    }
+}
+
+static void load_stored(orvs_app_t *app, const uint8_t *stored, uint32_t len)
+{
+    app->table_state = ORVS_TABLE_NONE;
+    if (stored == NULL || len < 4u) {
+        return;
+    }
+    static const uint8_t erased[4] = {0xFF, 0xFF, 0xFF, 0xFF};
+    if (memcmp(stored, erased, 4) == 0) {
+        return; /* an erased flash sector: no table, not a corrupt one */
+    }
+    /* The port may pass the whole sector: use the size the header claims. */
+    uint32_t claimed = table_claimed_size(stored, len);
+    if (claimed != 0u && claimed <= len) {
+        len = claimed;
+    }
+    if (len <= ORVS_APP_TABLE_CAP) {
+        memcpy(app->table_buf, stored, len);
+        if (orvs_caltable_load(app->table_buf, len, &app->cfg, &app->table) == ORVS_CAL_OK) {
+            app->table_valid = 1;
+            app->table_len = len;
+            app->table_state = ORVS_TABLE_OK;
+            return;
+        }
+    }
+    app->table_state = ORVS_TABLE_REFUSED;
+    app->sticky_status |= ORVS_ST_TABLE_CORRUPT;
+}
+
+static int for_us(const orvs_app_t *app, uint8_t sys, uint8_t comp)
+{
+    return (sys == 0u || sys == app->sysid) && (comp == 0u || comp == app->compid);
+}
+
+static void refuse(orvs_app_t *app)
+{
+    app->n.rx_refused++;
+}
+
+static void on_table_begin(orvs_app_t *app, const mavlink_message_t *msg)
+{
+    mavlink_orvs_table_begin_t b;
+    mavlink_msg_orvs_table_begin_decode(msg, &b);
+    if (!for_us(app, b.target_system, b.target_component)) {
+        app->n.rx_ignored++;
+        return;
+    }
+    memset(&app->upload, 0, sizeof app->upload);
+    app->upload.table_id = b.table_id;
+    if (b.size < ORVS_CAL_HEADER_SIZE + 4u || b.size > ORVS_APP_TABLE_CAP) {
+        refuse(app);
+        send_table_ack(app, 0, 0, ORVS_TABLE_RESULT_ERR_SIZE);
+        return;
+    }
+    app->upload.active = 1;
+    app->upload.size = b.size;
+    app->upload.crc = b.crc;
+    app->upload.src_sys = msg->sysid;
+    app->upload.src_comp = msg->compid;
+    send_table_ack(app, 0, 0, ORVS_TABLE_RESULT_OK);
+}
+
+/* The whole table is in upload_buf: check, validate, store, then use it. */
+static void table_commit(orvs_app_t *app)
+{
+    orvs_app_upload_t *u = &app->upload;
+    u->active = 0;
+    uint32_t body_crc = orvs_crc32(app->upload_buf, u->size - 4u);
+    if (body_crc != rd_u32(app->upload_buf + u->size - 4u) || body_crc != u->crc) {
+        refuse(app);
+        send_table_ack(app, u->size, 0, ORVS_TABLE_RESULT_ERR_CRC);
+        return;
+    }
+    orvs_caltable_t t;
+    int rc = orvs_caltable_load(app->upload_buf, u->size, &app->cfg, &t);
+    if (rc != ORVS_CAL_OK) {
+        refuse(app);
+        send_table_ack(app, u->size, 0, table_result(rc));
+        return;
+    }
+    if (app->io == NULL || app->io->table_store == NULL ||
+        app->io->table_store(app->io->ctx, app->upload_buf, u->size) != 0) {
+        refuse(app);
+        send_table_ack(app, u->size, 0, ORVS_TABLE_RESULT_ERR_STORE);
+        return;
+    }
+    memcpy(app->table_buf, app->upload_buf, u->size);
+    app->table_len = u->size;
+    /* validated above on identical bytes, so this cannot fail */
+    app->table_valid = orvs_caltable_load(app->table_buf, u->size, &app->cfg, &app->table) ==
+                       ORVS_CAL_OK;
+    app->table_state = app->table_valid ? ORVS_TABLE_OK : ORVS_TABLE_REFUSED;
+    app->sticky_status &= ~(uint32_t)ORVS_ST_TABLE_CORRUPT;
+    app->n.tables_committed++;
+    send_table_ack(app, u->size, body_crc, ORVS_TABLE_RESULT_COMMITTED);
+}
+
+static void on_table_data(orvs_app_t *app, const mavlink_message_t *msg)
+{
+    mavlink_orvs_table_data_t d;
+    mavlink_msg_orvs_table_data_decode(msg, &d);
+    if (!for_us(app, d.target_system, d.target_component)) {
+        app->n.rx_ignored++;
+        return;
+    }
+    orvs_app_upload_t *u = &app->upload;
+    if (!u->active) {
+        refuse(app);
+        send_table_ack(app, 0, 0, ORVS_TABLE_RESULT_ERR_NO_UPLOAD);
+        return;
+    }
+    if (d.offset != u->next_offset) {
+        refuse(app);
+        send_table_ack(app, u->next_offset, 0, ORVS_TABLE_RESULT_ERR_SEQUENCE);
+        return;
+    }
+    if (d.len == 0u || d.len > TABLE_CHUNK || d.len > u->size - u->next_offset) {
+        refuse(app);
+        send_table_ack(app, u->next_offset, 0, ORVS_TABLE_RESULT_ERR_SIZE);
+        return;
+    }
+    memcpy(app->upload_buf + u->next_offset, d.data, d.len);
+    u->next_offset += d.len;
+    if (u->next_offset < u->size) {
+        send_table_ack(app, u->next_offset, 0, ORVS_TABLE_RESULT_OK);
+    } else {
+        table_commit(app);
+    }
+}
+
+static void on_table_read(orvs_app_t *app, const mavlink_message_t *msg)
+{
+    mavlink_orvs_table_read_t r;
+    mavlink_msg_orvs_table_read_decode(msg, &r);
+    if (!for_us(app, r.target_system, r.target_component)) {
+        app->n.rx_ignored++;
+        return;
+    }
+    uint32_t len = 0;
+    uint8_t data[TABLE_CHUNK];
+    memset(data, 0, sizeof data);
+    if (app->table_valid && r.offset < app->table_len) {
+        len = app->table_len - r.offset;
+        if (len > r.len) {
+            len = r.len;
+        }
+        if (len > TABLE_CHUNK) {
+            len = TABLE_CHUNK;
+        }
+        memcpy(data, app->table_buf + r.offset, len);
+    }
+    mavlink_msg_orvs_table_data_pack_status(app->sysid, app->compid, &app->tx_status,
+                                            &app->tx_msg, msg->sysid, msg->compid, r.offset,
+                                            (uint8_t)len, data);
+    send_msg(app);
+}
+
+/* ---- input -------------------------------------------------------------- */
+
+static void on_param_set(orvs_app_t *app, const mavlink_message_t *msg)
+{
+    mavlink_param_set_t s;
+    mavlink_msg_param_set_decode(msg, &s);
+    if (!for_us(app, s.target_system, s.target_component)) {
+        app->n.rx_ignored++;
+        return;
+    }
+    int i = param_find(s.param_id, PARAM_ID_LEN);
+    if (i < 0) {
+        refuse(app); /* unknown name: the protocol says no answer */
+        return;
+    }
+    if (param_apply(app, (unsigned)i, s.param_value) != 0) {
+        refuse(app); /* answered with the unchanged value */
+    }
+    send_param(app, (unsigned)i);
+}
+
+static void on_param_read(orvs_app_t *app, const mavlink_message_t *msg)
+{
+    mavlink_param_request_read_t r;
+    mavlink_msg_param_request_read_decode(msg, &r);
+    if (!for_us(app, r.target_system, r.target_component)) {
+        app->n.rx_ignored++;
+        return;
+    }
+    int i = r.param_index >= 0 ? (r.param_index < (int)ORVS_APP_P_COUNT ? r.param_index : -1)
+                               : param_find(r.param_id, PARAM_ID_LEN);
+    if (i < 0) {
+        refuse(app);
+        return;
+    }
+    send_param(app, (unsigned)i);
+}
+
+static void handle(orvs_app_t *app, const mavlink_message_t *msg)
+{
+    switch (msg->msgid) {
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST: {
+        mavlink_param_request_list_t r;
+        mavlink_msg_param_request_list_decode(msg, &r);
+        if (!for_us(app, r.target_system, r.target_component)) {
+            app->n.rx_ignored++;
+            return;
+        }
+        for (unsigned i = 0; i < ORVS_APP_P_COUNT; i++) {
+            send_param(app, i);
+        }
+        return;
+    }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: on_param_read(app, msg); return;
+    case MAVLINK_MSG_ID_PARAM_SET: on_param_set(app, msg); return;
+    case MAVLINK_MSG_ID_ORVS_TABLE_BEGIN: on_table_begin(app, msg); return;
+    case MAVLINK_MSG_ID_ORVS_TABLE_DATA: on_table_data(app, msg); return;
+    case MAVLINK_MSG_ID_ORVS_TABLE_READ: on_table_read(app, msg); return;
+    default: app->n.rx_ignored++; return;
+    }
+}
+
+void orvs_app_on_rx(orvs_app_t *app, const uint8_t *buf, uint16_t len)
+{
+    for (uint16_t k = 0; k < len; k++) {
+        uint8_t errs = app->rx_status.parse_error;
+        uint8_t r = mavlink_frame_char_buffer(&app->rx_msg, &app->rx_status, buf[k], NULL, NULL);
+        if (app->rx_status.parse_error != errs) {
+            app->n.rx_parse_errors++;
+        }
+        if (r == MAVLINK_FRAMING_OK) {
+            app->n.rx_packets++;
+            handle(app, &app->rx_msg);
+        } else if (r == MAVLINK_FRAMING_BAD_CRC || r == MAVLINK_FRAMING_BAD_SIGNATURE) {
+            app->n.rx_crc_errors++; /* includes ids of other dialects: CRC extra unknown */
+        }
+    }
+    app->n.bad_mavlink = app->n.rx_crc_errors + app->n.rx_parse_errors + app->n.rx_refused;
+}
+
+/* ---- frames and measurements -------------------------------------------- */
+
+static void send_measurement(orvs_app_t *app, const orvs_measurement_t *m)
+{
+    mavlink_orvs_measurement_t w;
+    memset(&w, 0, sizeof w);
+    w.time_usec = m->t_us;
+    w.seq = m->seq;
+    w.status = m->status;
+    memcpy(w.amp, m->amp, sizeof w.amp);
+    w.xm = m->xm;
+    w.ym = m->ym;
+    w.angle_x = m->angle_x;
+    w.angle_y = m->angle_y;
+    w.snr_x = m->snr_x;
+    w.snr_y = m->snr_y;
+    w.sigma_x = m->sigma_x;
+    w.sigma_y = m->sigma_y;
+    w.freq_hz = m->freq_hz;
+    w.xy_skew_us = m->xy_skew_us;
+    w.n_samples = m->n_samples;
+    w.stage_x = m->stage_x;
+    w.stage_y = m->stage_y;
+    w.estimator = m->estimator;
+    w.plan = m->plan;
+    w.windows = m->windows;
+    mavlink_msg_orvs_measurement_encode_status(app->sysid, app->compid, &app->tx_status,
+                                               &app->tx_msg, &w);
+    send_msg(app);
+    app->n.measurements++;
+}
+
+static void send_landing_target(orvs_app_t *app, const orvs_measurement_t *m)
+{
+    static const float q_identity[4] = {1.0f, 0.0f, 0.0f, 0.0f};
+    /* angle_x/angle_y in radians (the MAVLink definition; PX4 stores them as tan:
+     * see orvs_fw/README.md); distance and size unknown (0); position_valid 0. */
+    mavlink_msg_landing_target_pack_status(app->sysid, app->compid, &app->tx_status,
+                                           &app->tx_msg, m->t_us, 0, MAV_FRAME_BODY_FRD,
+                                           m->angle_x, m->angle_y, 0.0f, 0.0f, 0.0f, 0.0f,
+                                           0.0f, 0.0f, q_identity,
+                                           LANDING_TARGET_TYPE_LIGHT_BEACON, 0);
+    send_msg(app);
+}
+
+/* The frame's samples in chunks of evenly spaced samples (a chunk never spans a
+ * gap between segments), at most RAW_CHUNK each. */
+static void send_raw(orvs_app_t *app, const orvs_frame_t *f)
+{
+    uint16_t n = f->n <= ORVS_MAX_SAMPLES ? f->n : (uint16_t)ORVS_MAX_SAMPLES;
+    uint16_t i = 0;
+    while (i < n) {
+        uint16_t values[RAW_CHUNK];
+        uint8_t channels[RAW_CHUNK];
+        memset(values, 0, sizeof values);
+        memset(channels, 0, sizeof channels);
+        uint32_t period = (i + 1u < n) ? f->s[i + 1u].t_ns - f->s[i].t_ns : 0u;
+        uint16_t c = 0;
+        while (c < RAW_CHUNK && i + c < n) {
+            if (c >= 1u && f->s[i + c].t_ns - f->s[i + c - 1u].t_ns != period) {
+                break;
+            }
+            values[c] = f->s[i + c].value;
+            channels[c] = f->s[i + c].channel;
+            c++;
+        }
+        if (c == 1u) {
+            period = 0u;
+        }
+        mavlink_msg_orvs_raw_samples_pack_status(app->sysid, app->compid, &app->tx_status,
+                                                 &app->tx_msg, f->t0_us, f->seq, f->s[i].t_ns,
+                                                 period, i, n, (uint8_t)c, values, channels);
+        send_msg(app);
+        i = (uint16_t)(i + c);
+    }
+}
+
+/* ORVS_OUT_RATE: a fixed schedule in measurement time, so jitter in the frame
+ * times does not change the long-run output rate. */
+static int out_due(orvs_app_t *app, uint64_t t_us)
+{
+    float rate = app->params[ORVS_APP_P_OUT_RATE];
+    if (!(rate > 0.0f)) {
+        return 1;
+    }
+    uint64_t period = (uint64_t)((float)US_PER_S / rate);
+    if (period == 0u) {
+        return 1;
+    }
+    if (app->next_out_us == 0u || t_us + period < app->next_out_us) {
+        app->next_out_us = t_us; /* first measurement, or time went backwards */
+    }
+    if (t_us < app->next_out_us) {
+        return 0;
+    }
+    app->next_out_us += period;
+    if (app->next_out_us <= t_us) {
+        app->next_out_us = t_us + period; /* a gap in the input: restart the schedule */
+    }
+    return 1;
+}
+
+void orvs_app_on_frame(orvs_app_t *app, const orvs_frame_t *f)
+{
+    app->n.frames++;
+    if (f->flags & ORVS_FRAME_OVERRUN) {
+        app->n.overruns++;
+    }
+    if (app->rate_frames == 0u) {
+        app->first_frame_us = f->t0_us;
+    }
+    app->rate_frames++;
+    app->last_frame_us = f->t0_us;
+    if (app->params[ORVS_APP_P_RAW_EN] > 0.5f) {
+        send_raw(app, f);
+    }
+    orvs_measurement_t m;
+    if (!orvs_process_frame(&app->cfg, app->table_valid ? &app->table : NULL, &app->core, f, &m)) {
+        return;
+    }
+    m.status |= app->sticky_status;
+    if (!out_due(app, m.t_us)) {
+        return;
+    }
+    app->rate_meas++;
+    send_measurement(app, &m);
+    if (app->params[ORVS_APP_P_LT_EN] > 0.5f && (m.status & ORVS_ST_INVALID_MASK) == 0u) {
+        send_landing_target(app, &m);
+    }
+}
+
+/* ---- periodic ------------------------------------------------------------ */
+
+void orvs_app_send_status(orvs_app_t *app, uint64_t now_us)
+{
+    mavlink_orvs_status_t s;
+    memset(&s, 0, sizeof s);
+    s.time_usec = now_us;
+    s.fw_version = ORVS_APP_FW_VERSION;
+    s.table_id = app->table_valid ? app->table.table_id : 0u;
+    s.table_crc = app->table_valid ? app->table.crc : 0u;
+    s.frames = app->n.frames;
+    s.measurements = app->n.measurements;
+    s.overruns = app->n.overruns;
+    s.bad_frames = app->n.bad_frames + app->core.bad_frames;
+    s.bad_mavlink = app->n.bad_mavlink;
+    s.status = app->sticky_status | (app->table_valid ? 0u : (uint32_t)ORVS_ST_UNCALIBRATED);
+    /* rates over the frames seen since the last report, in frame time */
+    if (app->rate_frames >= 2u && app->last_frame_us > app->first_frame_us) {
+        float dt = (float)(app->last_frame_us - app->first_frame_us) * 1e-6f;
+        s.frame_rate_hz = (float)(app->rate_frames - 1u) / dt;
+        s.meas_rate_hz = s.frame_rate_hz * (float)app->rate_meas / (float)app->rate_frames;
+    }
+    s.load = app->load_percent;
+    s.estimator = app->cfg.estimator;
+    s.plan = app->cfg.plan;
+    s.table_state = app->table_state;
+    mavlink_msg_orvs_status_encode_status(app->sysid, app->compid, &app->tx_status, &app->tx_msg,
+                                          &s);
+    send_msg(app);
+}
+
+void orvs_app_tick(orvs_app_t *app, uint64_t now_us)
+{
+    app->last_now_us = now_us;
+    if (app->next_hb_us != 0u && now_us < app->next_hb_us &&
+        app->next_hb_us - now_us <= (uint64_t)US_PER_S) {
+        return;
+    }
+    mavlink_msg_heartbeat_pack_status(app->sysid, app->compid, &app->tx_status, &app->tx_msg,
+                                      MAV_TYPE_GENERIC, MAV_AUTOPILOT_INVALID, 0, 0,
+                                      MAV_STATE_ACTIVE);
+    send_msg(app);
+    orvs_app_send_status(app, now_us);
+    app->rate_frames = 0;
+    app->rate_meas = 0;
+    app->next_hb_us = now_us + US_PER_S;
+}
+
+/* ---- setup --------------------------------------------------------------- */
+
+void orvs_app_init(orvs_app_t *app, const orvs_app_io_t *io, const uint8_t *stored_table,
+                   uint32_t stored_len)
+{
+    memset(app, 0, sizeof *app);
+    app->io = io;
+    app->sysid = 1;
+    app->compid = MAV_COMP_ID_PERIPHERAL;
+    orvs_config_default(&app->cfg);
+    orvs_state_init(&app->cfg, &app->core);
+    app->params[ORVS_APP_P_ESTIMATOR] = (float)app->cfg.estimator;
+    app->params[ORVS_APP_P_PLAN] = (float)app->cfg.plan;
+    app->params[ORVS_APP_P_OUT_RATE] = 0.0f;
+    app->params[ORVS_APP_P_AVG] = (float)app->cfg.windows_averaged;
+    app->params[ORVS_APP_P_LT_EN] = 1.0f;
+    app->params[ORVS_APP_P_RAW_EN] = 0.0f;
+    load_stored(app, stored_table, stored_len);
+}
+
+void orvs_app_plan_begin(orvs_app_t *app, orvs_segment_t *seg)
+{
+    orvs_plan_begin(&app->cfg, &app->core.plan, seg);
+}
+
+int orvs_app_plan_next(orvs_app_t *app, const orvs_frame_t *f, orvs_segment_t *seg)
+{
+    return orvs_plan_next(&app->cfg, &app->core.plan, f, seg);
+}
+
+void orvs_app_count_bad_frame(orvs_app_t *app)
+{
+    app->n.bad_frames++;
+}
+
+void orvs_app_count_overrun(orvs_app_t *app)
+{
+    app->n.overruns++;
+}

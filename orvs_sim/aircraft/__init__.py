@@ -7,6 +7,25 @@ synthetic flights) and ``orvs_sim``'s synthetic logs.
 
 from __future__ import annotations
 
+from orvs_sim.aircraft.sensors import (
+    BeaconMeasurements,
+    SensorConfig,
+    SensorData,
+    earth_field_ned,
+    simulate_beacon,
+    simulate_sensors,
+)
 from orvs_sim.aircraft.truth import Airframe, Truth, TruthConfig, simulate_truth
 
-__all__ = ["Airframe", "Truth", "TruthConfig", "simulate_truth"]
+__all__ = [
+    "Airframe",
+    "BeaconMeasurements",
+    "SensorConfig",
+    "SensorData",
+    "Truth",
+    "TruthConfig",
+    "earth_field_ned",
+    "simulate_beacon",
+    "simulate_sensors",
+    "simulate_truth",
+]

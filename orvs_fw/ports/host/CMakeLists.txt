@@ -1,1 +1,22 @@
-# ports/host: see the owning module's README; targets defined here are named in orvs_fw/CMakeLists.txt
+# ports/host: the firmware as a Linux program (orvs_host) and the libFuzzer targets
+# for its inputs: fuzz_window (the .orvw window reader) and fuzz_mavlink (the app's
+# MAVLink input: parameters, table upload/readback). Fuzzers build with ORVS_FUZZ=ON
+# and clang (-fsanitize=fuzzer,address,undefined).
+add_library(orvs_window_reader STATIC src/window_reader.c)
+target_include_directories(orvs_window_reader PUBLIC src)
+target_link_libraries(orvs_window_reader PUBLIC orvs_core PRIVATE orvs_warnings)
+
+add_executable(orvs_host src/main.c)
+target_link_libraries(orvs_host PRIVATE orvs_app orvs_window_reader orvs_warnings)
+
+if(ORVS_FUZZ)
+  if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "ORVS_FUZZ needs clang (CC=clang)")
+  endif()
+  foreach(name fuzz_window fuzz_mavlink)
+    add_executable(${name} fuzz/${name}.c)
+    target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
+    target_link_libraries(${name} PRIVATE orvs_app orvs_window_reader orvs_warnings)
+  endforeach()
+endif()

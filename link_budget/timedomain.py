@@ -1,0 +1,421 @@
+"""Time-domain front-end model: from a beacon's power density and direction to
+the ADC codes the firmware core reads, each sample at its true time.
+
+Chain (hardware/README.md, link_budget/README.md):
+
+- beacon: square wave 0..2 P (50 % duty, average P), free-running clock with a
+  frequency offset and a random-walk phase jitter;
+- optics: power density phi [W/m^2] (normal to the beam, at the aperture) times
+  aperture area, the projected-area factor cos(incidence), the filter's mismatch
+  transmission and the housing's vignetting;
+- PSD: spot position from tan(angle) f / (L/2) through the duo-lateral
+  non-linearity (:func:`psd_ratio`), electrode currents I1,2 = Pd Rd (1 +- Xm)/2
+  (Eqs. 6.1 - 6.3) plus ambient light (DC and mains flicker harmonics);
+- stages: each electrode's chain is the real closed-loop transfer function of
+  :mod:`link_budget.stages`. The beacon's response is the exact periodic steady
+  state of the square wave through the chain's modes (closed form per pole), the
+  flicker's the sum of its harmonics through H(j w);
+- noise: every source of :func:`link_budget.stages.noise_densities`, white, through
+  the same state space, propagated exactly between arbitrary sample times
+  (x(t + h) = e^{A h} x(t) + w, Cov w = P - e^{A h} P e^{A^T h}), so aliasing of
+  the broadband op-amp noise is exact; plus the beacon's own shot noise;
+- ADC: op-amp rail clipping, ADC transition noise, quantisation and range.
+
+Filter states and the beacon clock carry over between calls; times must increase.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from link_budget.frontend import Ambient, FrontEnd
+from link_budget.stages import NOISE_SOURCES, Q_E, chain_ss, noise_densities
+
+ArrayF = npt.NDArray[np.float64]
+
+# ADC channel (1..8) -> (electrode 0..3 = X1, X2, Y1, Y2; stage 3 or 2)
+CHANNEL_ELECTRODE = np.array([0, 0, 1, 2, 3, 0, 1, 2, 3])
+CHANNEL_STAGE_ROW = np.array([0, 1, 1, 1, 1, 0, 0, 0, 0])  # output row: 0 = stage 2, 1 = stage 3
+
+
+def psd_ratio(
+    fe: FrontEnd, angle_x: npt.ArrayLike, angle_y: npt.ArrayLike, *, nonlinearity: bool = True
+) -> tuple[ArrayF, ArrayF]:
+    """Noiseless ratios (Xm, Ym) of the PSD for a beacon at sensor angles [rad].
+
+    u, v = tan(angle) f / (L/2) (the nominal lens model); the duo-lateral edge
+    effects compress the ratio toward the electrodes and bend it with the other
+    axis: Xm = u (1 - c3 u^2 - c2 v^2). Smooth, odd, and monotonic in u for
+    |u|, |v| <= 1 (validated in frontend.py), so invertible (:func:`psd_angles`).
+    Outside the detector (|u| > 1) the spot is clipped at the edge.
+    """
+    k = fe.optics.focal_length_m / fe.detector_half_m
+    u = np.clip(np.tan(np.asarray(angle_x, dtype=float)) * k, -1.0, 1.0)
+    v = np.clip(np.tan(np.asarray(angle_y, dtype=float)) * k, -1.0, 1.0)
+    if not nonlinearity:
+        return u, v
+    c3, c2 = fe.nonlinearity.edge_cubic, fe.nonlinearity.cross_quadratic
+    return u * (1.0 - c3 * u * u - c2 * v * v), v * (1.0 - c3 * v * v - c2 * u * u)
+
+
+def psd_angles(
+    fe: FrontEnd, xm: npt.ArrayLike, ym: npt.ArrayLike, *, nonlinearity: bool = True
+) -> tuple[ArrayF, ArrayF]:
+    """Inverse of :func:`psd_ratio` (Newton on the 2x2 map): angles [rad]."""
+    xm = np.asarray(xm, dtype=float)
+    ym = np.asarray(ym, dtype=float)
+    k = fe.optics.focal_length_m / fe.detector_half_m
+    u, v = xm.copy(), ym.copy()
+    if nonlinearity:
+        c3, c2 = fe.nonlinearity.edge_cubic, fe.nonlinearity.cross_quadratic
+        for _ in range(30):
+            fx = u * (1 - c3 * u * u - c2 * v * v) - xm
+            fy = v * (1 - c3 * v * v - c2 * u * u) - ym
+            a11 = 1 - 3 * c3 * u * u - c2 * v * v
+            a12 = -2 * c2 * u * v
+            a22 = 1 - 3 * c3 * v * v - c2 * u * u
+            det = a11 * a22 - a12 * a12
+            du = (a22 * fx - a12 * fy) / det
+            dv = (a11 * fy - a12 * fx) / det
+            u, v = u - du, v - dv
+            if np.all(np.abs(du) + np.abs(dv) < 1e-15):
+                break
+    return np.arctan(u / k), np.arctan(v / k)
+
+
+def optical_power_w(
+    fe: FrontEnd, power_density_w_m2: float, angle_x: float, angle_y: float
+) -> float:
+    """Beacon power reaching the detector [W] (average of the square wave)."""
+    tx, ty = math.tan(angle_x), math.tan(angle_y)
+    cos_inc = 1.0 / math.sqrt(1.0 + tx * tx + ty * ty)
+    o = fe.optics
+    vig = 1.0
+    for a in (angle_x, angle_y):
+        t = (
+            math.degrees(abs(a)) - (o.fov_half_housing_deg - o.vignetting_edge_deg / 2)
+        ) / o.vignetting_edge_deg
+        if t >= 1.0:
+            vig = 0.0
+        elif t > 0.0:
+            vig *= 0.5 * (1.0 + math.cos(math.pi * t))
+    return power_density_w_m2 * o.aperture_area_m2 * cos_inc * fe.filter.transmission * vig
+
+
+@dataclass(frozen=True)
+class _Modes:
+    lam: npt.NDArray[np.complex128]  # eigenvalues of A [1/s]
+    v: npt.NDArray[np.complex128]
+    vinv: npt.NDArray[np.complex128]
+    cm: npt.NDArray[np.complex128]  # C V: modal output rows (stage 2, stage 3)
+    g: npt.NDArray[np.complex128]  # V^-1 B
+
+
+def _modes(fe: FrontEnd) -> _Modes:
+    """Modal form of the chain. A is balanced first (a diagonal power-of-two
+    similarity T): the companion realisation spans poles from 1e3 to 4e7 rad/s
+    and its eigenvectors are otherwise numerically singular. ``v`` and ``vinv``
+    map balanced states to modes; cm and g include T."""
+    import warnings
+
+    from scipy import linalg
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ss = chain_ss(fe)
+    ab, tb = linalg.matrix_balance(ss.a)
+    lam, vb = linalg.eig(ab)
+    vb = vb / np.linalg.norm(vb, axis=0)[None, :]
+    vinv = linalg.inv(vb)
+    tdiag = np.diag(tb)
+    return _Modes(
+        lam=lam,
+        v=vb.astype(complex),
+        vinv=vinv.astype(complex),
+        cm=(ss.c * tdiag[None, :]) @ vb,
+        g=vinv @ (ss.b / tdiag[:, None]),
+    )
+
+
+class FrontEndModel:
+    """Stateful simulator of the sensor front end (see the module docstring).
+
+    ``sample(channels, t_ns, angle_x, angle_y, power_density_w_m2)`` has the
+    signature of the firmware binding's sample_fn: ADC channels 1..8 and absolute
+    sample times [ns] in, 16-bit ADC codes out.
+
+    variant: ``"thesis"`` (noise densities that give the thesis's 300 uV at the
+    stage-2 output) or ``"excess"`` (plus the fitted excess input current noise,
+    noise.excess_current_a_rthz, that reproduces the thesis's measured 0.7 mW/m^2).
+    beacon_freq_offset: beacon clock error, fraction of the nominal frequency.
+    ambient: a name of frontend.ambients ("dark", "outdoor", "fluorescent") or an
+    :class:`Ambient`. nonlinearity: apply the PSD edge effects. jitter: apply the
+    beacon clock's phase random walk. noise: False gives the noiseless chain
+    (ADC quantisation stays).
+    """
+
+    def __init__(
+        self,
+        frontend: FrontEnd,
+        *,
+        seed: int | None = None,
+        variant: str = "thesis",
+        beacon_freq_offset: float = 0.0,
+        ambient: str | Ambient = "dark",
+        nonlinearity: bool = True,
+        jitter: bool = True,
+        noise: bool = True,
+        beacon_phase_rad: float | None = None,
+    ) -> None:
+        fe = frontend
+        self.fe = fe
+        self.variant = variant
+        self.nonlinearity = nonlinearity
+        self.noise = noise
+        self._rng = np.random.default_rng(seed)
+        if isinstance(ambient, str):
+            if ambient not in fe.ambients:
+                from orvs.errors import OrvsError
+
+                raise OrvsError(
+                    f"ambient {ambient!r}: expected one of {sorted(fe.ambients)} (frontend [ambient.*])"
+                )
+            ambient = fe.ambients[ambient]
+        self.ambient = ambient
+        self.f_beacon = fe.beacon_modulation.frequency_hz * (1.0 + beacon_freq_offset)
+        self._phase0 = (
+            float(self._rng.uniform(0, 2 * math.pi))
+            if beacon_phase_rad is None
+            else beacon_phase_rad
+        )
+        self._jitter = fe.beacon_clock.phase_jitter_rad_per_rts if jitter else 0.0
+        self._phase_walk = 0.0
+        self._t_call_ns: int | None = None
+
+        m = _modes(fe)
+        self._m = m
+        n = len(m.lam)
+        self._n = n
+        # Square-wave steady state per mode: y = sgn * (r / p) (-1 + 2 e^{p tau} / (1 + e^{p T/2}))
+        half = 0.5 / self.f_beacon
+        self._half_s = half
+        r = m.cm * m.g[:, 0][None, :]  # residues of photocurrent -> outputs, (2, n)
+        self._sq_coef = r / m.lam[None, :]
+        self._sq_den = 1.0 + np.exp(m.lam * half)
+        # Flicker harmonics through H(j w) = sum r / (j w - p)
+        depth = np.asarray(ambient.flicker_depth, dtype=float)
+        self._flk_w = 2 * math.pi * ambient.flicker_hz * np.arange(1, len(depth) + 1)
+        h = (r[:, None, :] / (1j * self._flk_w[None, :, None] - m.lam[None, None, :])).sum(axis=2)
+        self._flk_amp = ambient.photocurrent_a * depth[None, :] * np.abs(h)  # (2, K) [V]
+        self._flk_ph = np.angle(h) + self._rng.uniform(0, 2 * math.pi, len(depth))[None, :]
+
+        # Noise: block-diagonal modes [base process | unit shot process of the
+        # electrode's photocurrent]. Stationary modal covariance in closed form:
+        # P_ij = -(G W G^H)_ij / (l_i + conj(l_j)).
+        dens = noise_densities(fe, variant=variant, photocurrent_a=ambient.photocurrent_a)
+        w = np.array([0.0] + [dens[k] ** 2 / 2.0 for k in NOISE_SOURCES])  # two-sided
+        q_base = (m.g * w[None, :]) @ m.g.conj().T
+        gi = m.g[:, 1:2]  # i_in path, unit two-sided density 1/2 per unit one-sided
+        q_shot = 0.5 * (gi @ gi.conj().T)
+        lam2 = np.concatenate([m.lam, m.lam])
+        q = np.zeros((2 * n, 2 * n), dtype=complex)
+        q[:n, :n] = q_base
+        q[n:, n:] = q_shot
+        self._lam2 = lam2
+        self._p_modal = -q / (lam2[:, None] + lam2.conj()[None, :])
+        v2 = np.zeros((2 * n, 2 * n), dtype=complex)
+        v2[:n, :n] = m.v
+        v2[n:, n:] = m.v
+        self._v2 = v2
+        self._v2inv = np.linalg.inv(v2)
+        self._cm2 = np.concatenate([m.cm, m.cm], axis=1)  # (2, 2n); shot half scaled later
+        self._xi = np.zeros((4, 2 * n), dtype=complex)
+        self._t_last = np.full(4, -1, dtype=np.int64)
+        self._m_cache: OrderedDict[int, npt.NDArray[np.complex128]] = OrderedDict()
+        self._m_stat: npt.NDArray[np.complex128] | None = None
+        self._last_t = np.iinfo(np.int64).min
+        fs = 1 << int(fe.adc.bits)
+        self._lsb_per_v = fs / fe.adc.reference_v
+        self._code_max = fs - 1
+        self._v_lo = fe.opamp.output_margin_v
+        self._v_hi = fe.adc.analog_supply_v - fe.opamp.output_margin_v
+        self._mid = fe.adc.midscale_bias_v
+
+    # ---- deterministic parts -------------------------------------------------
+    def psd_ratio(self, angle_x: npt.ArrayLike, angle_y: npt.ArrayLike) -> tuple[ArrayF, ArrayF]:
+        """Noiseless (Xm, Ym) for sensor angles [rad] (see module function)."""
+        return psd_ratio(self.fe, angle_x, angle_y, nonlinearity=self.nonlinearity)
+
+    def electrode_currents(
+        self, angle_x: float, angle_y: float, power_density_w_m2: float
+    ) -> ArrayF:
+        """Average beacon photocurrent of electrodes X1, X2, Y1, Y2 [A]."""
+        xm, ym = self.psd_ratio(angle_x, angle_y)
+        ipd = optical_power_w(self.fe, power_density_w_m2, angle_x, angle_y) * (
+            self.fe.detector.responsivity_a_per_w
+        )
+        xm_f, ym_f = float(xm), float(ym)
+        return np.array(
+            [ipd * (1 + xm_f) / 2, ipd * (1 - xm_f) / 2, ipd * (1 + ym_f) / 2, ipd * (1 - ym_f) / 2]
+        )
+
+    def beacon_cycles(self, t_ns: npt.NDArray[np.int64]) -> ArrayF:
+        """Beacon clock phase in cycles at absolute times [ns]."""
+        return (t_ns.astype(np.float64) * 1e-9) * self.f_beacon + (
+            self._phase0 + self._phase_walk
+        ) / (2 * math.pi)
+
+    def square_response(self, t_ns: npt.NDArray[np.int64], row: npt.NDArray[np.int64]) -> ArrayF:
+        """Steady-state output [V per A of average photocurrent] of the square-wave
+        photocurrent at stage row (0 = stage 2, 1 = stage 3)."""
+        cyc = self.beacon_cycles(t_ns)
+        frac = cyc - np.floor(cyc)
+        high = frac < 0.5
+        sgn = np.where(high, 1.0, -1.0)
+        tau = np.where(high, frac, frac - 0.5) / self.f_beacon
+        e = np.exp(tau[:, None] * self._m.lam[None, :])
+        y = (self._sq_coef[row] * (-1.0 + 2.0 * e / self._sq_den[None, :])).sum(axis=1).real
+        return sgn * y
+
+    # ---- noise ---------------------------------------------------------------
+    def _noise_map(self, h_ns: int) -> npt.NDArray[np.complex128]:
+        """M with eta = M z (z ~ N(0, I) real): the modal innovation over h_ns."""
+        if h_ns <= 0:
+            raise ValueError("sample times must increase")
+        hit = self._m_cache.get(h_ns)
+        if hit is not None:
+            self._m_cache.move_to_end(h_ns)
+            return hit
+        phi = np.exp(self._lam2 * (h_ns * 1e-9))
+        qd = self._p_modal - phi[:, None] * self._p_modal * phi.conj()[None, :]
+        mm = self._sqrt_modal(qd)
+        self._m_cache[h_ns] = mm
+        if len(self._m_cache) > 64:
+            self._m_cache.popitem(last=False)
+        return mm
+
+    def _sqrt_modal(self, q_modal: npt.NDArray[np.complex128]) -> npt.NDArray[np.complex128]:
+        qx = (self._v2 @ q_modal @ self._v2.conj().T).real
+        qx = 0.5 * (qx + qx.T)
+        s, u = np.linalg.eigh(qx)
+        lx = u * np.sqrt(np.clip(s, 0.0, None))[None, :]
+        return self._v2inv @ lx
+
+    def _stationary_map(self) -> npt.NDArray[np.complex128]:
+        if self._m_stat is None:
+            self._m_stat = self._sqrt_modal(self._p_modal)
+        return self._m_stat
+
+    def _noise_states(self, e: int, t: npt.NDArray[np.int64]) -> npt.NDArray[np.complex128]:
+        """Modal noise states of electrode e at its sorted sample times t, (m, 2n)."""
+        k = len(t)
+        nn = 2 * self._n
+        z = self._rng.standard_normal((k, nn))
+        xi = np.empty((k, nn), dtype=complex)
+        if self._t_last[e] < 0:
+            xi[0] = self._stationary_map() @ z[0]
+        else:
+            h0 = int(t[0] - self._t_last[e])
+            xi[0] = np.exp(self._lam2 * (h0 * 1e-9)) * self._xi[e] + self._noise_map(h0) @ z[0]
+        if k > 1:
+            d = np.diff(t)
+            if np.all(d == d[0]):
+                h = int(d[0])
+                eta = z[1:] @ self._noise_map(h).T
+                lam_h = np.exp(self._lam2 * (h * 1e-9))
+                self._recurse(xi, eta, lam_h)
+            else:
+                for i in range(1, k):
+                    h = int(d[i - 1])
+                    lam_h = np.exp(self._lam2 * (h * 1e-9))
+                    xi[i] = lam_h * xi[i - 1] + self._noise_map(h) @ z[i]
+        self._xi[e] = xi[-1]
+        self._t_last[e] = int(t[-1])
+        return xi
+
+    @staticmethod
+    def _recurse(
+        xi: npt.NDArray[np.complex128],
+        eta: npt.NDArray[np.complex128],
+        lam_h: npt.NDArray[np.complex128],
+    ) -> None:
+        """xi[i] = lam_h * xi[i-1] + eta[i-1] for i >= 1, per mode (lfilter for the
+        modes with memory, direct for those that forget within one step)."""
+        from scipy.signal import lfilter
+
+        slow = np.abs(lam_h) > 1e-12
+        xi[1:, ~slow] = eta[:, ~slow]
+        for j in np.flatnonzero(slow):
+            y, _ = lfilter([1.0], [1.0, -lam_h[j]], eta[:, j], zi=np.array([lam_h[j] * xi[0, j]]))
+            xi[1:, j] = y
+
+    # ---- the sample_fn -------------------------------------------------------
+    def sample(
+        self,
+        channels: npt.NDArray[np.uint8],
+        t_ns: npt.NDArray[np.int64],
+        angle_x: float,
+        angle_y: float,
+        power_density_w_m2: float,
+    ) -> npt.NDArray[np.uint16]:
+        """ADC codes of ``channels`` (1..8) sampled at absolute times ``t_ns`` [ns].
+
+        angle_x, angle_y: beacon direction in the sensor frame [rad];
+        power_density_w_m2: beacon power density at the aperture, before the
+        filter [W/m^2]. Times must increase from call to call.
+        """
+        ch = np.asarray(channels).astype(np.int64)
+        t = np.asarray(t_ns).astype(np.int64)
+        if ch.shape != t.shape:
+            raise ValueError("channels and t_ns must have the same shape")
+        if ch.size == 0:
+            return np.zeros(0, dtype=np.uint16)
+        if np.any((ch < 1) | (ch > 8)):
+            raise ValueError("channels must be 1..8")
+        if t[0] <= self._last_t or np.any(np.diff(t) <= 0):
+            raise ValueError("sample times must increase (within and across calls)")
+        if not math.isfinite(power_density_w_m2) or power_density_w_m2 < 0:
+            raise ValueError(f"power_density_w_m2 must be >= 0 W/m^2, got {power_density_w_m2}")
+        self._advance_clock(int(t[0]))
+        self._last_t = int(t[-1])
+        elec = CHANNEL_ELECTRODE[ch]
+        row = CHANNEL_STAGE_ROW[ch]
+        i_e = self.electrode_currents(angle_x, angle_y, power_density_w_m2)
+        v = i_e[elec] * self.square_response(t, row)
+        if self._flk_w.size:
+            ts = t.astype(np.float64) * 1e-9
+            v += (
+                self._flk_amp[row] * np.cos(ts[:, None] * self._flk_w[None, :] + self._flk_ph[row])
+            ).sum(axis=1)
+        if self.noise:
+            n = self._n
+            shot = np.sqrt(2 * Q_E * np.maximum(i_e, 0.0))
+            for e in np.unique(elec):
+                sel = np.flatnonzero(elec == e)
+                xi = self._noise_states(int(e), t[sel])
+                cm = self._cm2[row[sel]]
+                base = (cm[:, :n] * xi[:, :n]).sum(axis=1).real
+                sh = (cm[:, n:] * xi[:, n:]).sum(axis=1).real
+                v[sel] += base + shot[e] * sh
+        vout = np.clip(self._mid + v, self._v_lo, self._v_hi)
+        codes = vout * self._lsb_per_v
+        if self.noise and self.fe.adc.input_noise_lsb_rms > 0:
+            codes = codes + self._rng.standard_normal(codes.shape) * self.fe.adc.input_noise_lsb_rms
+        return np.clip(np.floor(codes), 0, self._code_max).astype(np.uint16)
+
+    def _advance_clock(self, t0_ns: int) -> None:
+        if self._t_call_ns is not None and self._jitter > 0:
+            dt = (t0_ns - self._t_call_ns) * 1e-9
+            self._phase_walk += (
+                self._jitter * math.sqrt(max(dt, 0.0)) * float(self._rng.standard_normal())
+            )
+        self._t_call_ns = t0_ns
+
+    def __call__(self, *args: Any) -> npt.NDArray[np.uint16]:
+        return self.sample(*args)

@@ -1,0 +1,211 @@
+#include "adc.h"
+#include "board.h"
+#include "regs.h"
+#include "timebase.h"
+
+void TIM2_IRQHandler(void);
+
+#define S(off) ORVS_REG(SPI1_BASE, off)
+#define T(off) ORVS_REG(TIM2_BASE, off)
+#define SPI_TIMEOUT 1000u      /* polls of RXNE; one byte takes ~130 core cycles at 10.5 MHz */
+#define SEG_TIMEOUT_US 50000u  /* a timer-paced segment that has not finished by then has stalled */
+
+typedef struct {
+    uint32_t cyc_per_us;
+    uint32_t t0_cycles;        /* frame start */
+    uint32_t seq;
+    uint8_t tim_ok;
+    /* the running timer-paced segment (ISR side) */
+    const orvs_segment_t *seg;
+    orvs_frame_t *f;
+    volatile uint32_t k;       /* conversions done in this segment */
+    volatile uint16_t flags;
+    orvs_adc_stats_t st;
+} orvs_adc_t;
+
+static orvs_adc_t g_a;
+
+static int spi_byte(uint8_t out, uint8_t *in)
+{
+    S(SPI_DR_OFF) = out;
+    for (uint32_t i = 0; i < SPI_TIMEOUT; i++) {
+        if (S(SPI_SR_OFF) & ORVS_MSK(SPI_SR_RXNE)) {
+            *in = (uint8_t)S(SPI_DR_OFF);
+            return 0;
+        }
+    }
+    return -1;
+}
+
+/* One conversion; returns 0 and *value, or -1 on an SPI stall. */
+static int convert(uint8_t ch, uint16_t *value)
+{
+    uint8_t dummy, msb, lsb;
+    orvs_gpio_set(GPIOA_BASE, ORVS_PIN_CS, 0);
+    int err = spi_byte(ORVS_ADC_CMD(ch), &dummy) | spi_byte(0u, &msb) | spi_byte(0u, &lsb);
+    orvs_gpio_set(GPIOA_BASE, ORVS_PIN_CS, 1);
+    *value = (uint16_t)(((uint16_t)msb << 8) | lsb);
+    return err;
+}
+
+static uint32_t ns_since_t0(uint32_t now_cycles)
+{
+    uint32_t dc = now_cycles - g_a.t0_cycles;
+    if (dc < 4000000u) return dc * 1000u / g_a.cyc_per_us;   /* 32-bit while < ~24 ms */
+    return (uint32_t)((uint64_t)dc * 1000u / g_a.cyc_per_us);
+}
+
+/* Convert channel k of seg at "now" and append it. */
+static void sample(const orvs_segment_t *seg, orvs_frame_t *f, uint32_t k, uint16_t *flags)
+{
+    uint8_t ch = seg->ch[k % seg->nch];
+    uint32_t t_ns = ns_since_t0(orvs_cycles());
+    uint16_t v = 0;
+    if (convert(ch, &v) != 0) {
+        g_a.st.spi_timeouts++;
+        *flags |= ORVS_FRAME_OVERRUN;
+    }
+    g_a.st.conversions++;
+    if (f->n >= ORVS_MAX_SAMPLES) {
+        *flags |= ORVS_FRAME_OVERRUN;
+        return;
+    }
+    orvs_sample_t *s = &f->s[f->n++];
+    s->t_ns = t_ns;
+    s->value = v;
+    s->channel = ch;
+    s->_pad = 0;
+}
+
+void TIM2_IRQHandler(void)
+{
+    T(TIM_SR_OFF) = ~ORVS_MSK(TIM_SR_UIF);   /* rc_w0 */
+    const orvs_segment_t *seg = g_a.seg;
+    if (seg == 0) return;
+    uint16_t fl = g_a.flags;
+    sample(seg, g_a.f, g_a.k, &fl);
+    g_a.flags = fl;
+    if (++g_a.k >= seg->n_conv) {
+        T(TIM_CR1_OFF) &= ~ORVS_MSK(TIM_CR1_CEN);
+        g_a.seg = 0;
+    }
+}
+
+static int tim2_init(uint32_t tim_hz)
+{
+    ORVS_REG(RCC_BASE, RCC_APB1ENR_OFF) |= ORVS_MSK(RCC_APB1ENR_TIM2EN);
+    (void)ORVS_REG(RCC_BASE, RCC_APB1ENR_OFF);
+    T(TIM_CR1_OFF) = 0u;
+    T(TIM_PSC_OFF) = 0u;
+    T(TIM_ARR_OFF) = 0xFFFFFFFFu;
+    T(TIM_CR1_OFF) = ORVS_MSK(TIM_CR1_CEN);
+    uint32_t c0 = T(TIM_CNT_OFF);
+    for (volatile int i = 0; i < 64; i++) {
+    }
+    int moving = T(TIM_CNT_OFF) != c0;
+    T(TIM_CR1_OFF) = 0u;
+    (void)tim_hz;
+    if (!moving) return 0;   /* not clocked (or not modelled, as in QEMU): use the polled path */
+    T(TIM_DIER_OFF) = ORVS_MSK(TIM_DIER_UIE);
+    volatile uint8_t *ipr = (volatile uint8_t *)(uintptr_t)(NVIC_BASE + NVIC_IPR0_OFF);
+    ipr[ORVS_IRQ_TIM2] = (uint8_t)(2u << 4);   /* above USART/DMA: sample timing first */
+    ORVS_REG(NVIC_BASE, NVIC_ISER0_OFF + 4u * (ORVS_IRQ_TIM2 / 32u)) = 1u << (ORVS_IRQ_TIM2 % 32u);
+    return 1;
+}
+
+static uint32_t g_tim_hz;
+
+void orvs_adc_init(const orvs_clock_t *clk)
+{
+    g_a.cyc_per_us = orvs_cycles_per_us();
+    ORVS_REG(RCC_BASE, RCC_APB2ENR_OFF) |= ORVS_MSK(RCC_APB2ENR_SPI1EN);
+    (void)ORVS_REG(RCC_BASE, RCC_APB2ENR_OFF);
+    orvs_gpio_set(GPIOA_BASE, ORVS_PIN_CS, 1);
+    orvs_gpio_mode(GPIOA_BASE, ORVS_PIN_CS, ORVS_GPIO_OUT, 0);
+    orvs_gpio_mode(GPIOA_BASE, ORVS_PIN_SCK, ORVS_GPIO_AF, 5u);
+    orvs_gpio_mode(GPIOA_BASE, ORVS_PIN_MISO, ORVS_GPIO_AF, 5u);
+    orvs_gpio_mode(GPIOA_BASE, ORVS_PIN_MOSI, ORVS_GPIO_AF, 5u);
+    /* Master, mode 0, 8-bit, MSB first, software NSS, f_PCLK2 / 8 (10.5 MHz at 84 MHz):
+     * 24 clocks = 2.3 us per conversion, inside the 10.6 us period of 94 ksps. */
+    uint32_t br = clk->pclk2_hz > 42000000u ? 2u : 0u;   /* /8, or /2 on the 16 MHz fallback */
+    S(SPI_CR1_OFF) = ORVS_MSK(SPI_CR1_MSTR) | ORVS_VAL(SPI_CR1_BR, br) |
+                     ORVS_MSK(SPI_CR1_SSM) | ORVS_MSK(SPI_CR1_SSI);
+    S(SPI_CR1_OFF) |= ORVS_MSK(SPI_CR1_SPE);
+    g_tim_hz = clk->tim2_hz;
+    g_a.tim_ok = (uint8_t)tim2_init(clk->tim2_hz);
+    g_a.st.timer_paced = g_a.tim_ok;
+    g_a.st.replay = 0;
+}
+
+int orvs_adc_frame_begin(orvs_frame_t *f)
+{
+    f->t0_us = orvs_time_us();
+    g_a.t0_cycles = orvs_cycles();
+    f->seq = g_a.seq++;
+    f->n = 0;
+    f->flags = 0;
+    return 1;
+}
+
+static void acquire_polled(const orvs_segment_t *seg, orvs_frame_t *f)
+{
+    uint32_t period = (uint32_t)((uint64_t)seg->period_ns * g_a.cyc_per_us / 1000u);
+    uint32_t start = orvs_cycles();
+    uint16_t fl = 0;
+    for (uint32_t k = 0; k < seg->n_conv; k++) {
+        uint32_t due = start + k * period;
+        while ((int32_t)(orvs_cycles() - due) < 0) {
+        }
+        if ((uint32_t)(orvs_cycles() - due) > period) {
+            g_a.st.late++;
+            fl |= ORVS_FRAME_OVERRUN;
+        }
+        sample(seg, f, k, &fl);
+    }
+    f->flags |= fl;
+}
+
+static void acquire_timer(const orvs_segment_t *seg, orvs_frame_t *f)
+{
+    uint32_t arr = (uint32_t)((uint64_t)seg->period_ns * g_tim_hz / 1000000000u);
+    g_a.f = f;
+    g_a.k = 0;
+    g_a.flags = 0;
+    T(TIM_ARR_OFF) = arr ? arr - 1u : 0u;
+    T(TIM_CNT_OFF) = 0u;
+    T(TIM_EGR_OFF) = ORVS_MSK(TIM_EGR_UG);          /* load ARR now */
+    T(TIM_SR_OFF) = ~ORVS_MSK(TIM_SR_UIF);
+    g_a.seg = seg;
+    T(TIM_CR1_OFF) = ORVS_MSK(TIM_CR1_CEN);
+    uint64_t deadline = orvs_time_us() + SEG_TIMEOUT_US;
+    while (g_a.seg != 0) {
+        if (orvs_time_us() > deadline) {            /* stalled timer: never hang the loop */
+            T(TIM_CR1_OFF) = 0u;
+            g_a.seg = 0;
+            g_a.flags |= ORVS_FRAME_OVERRUN;
+            break;
+        }
+        __asm volatile("wfi");
+    }
+    f->flags |= g_a.flags;
+}
+
+void orvs_adc_acquire(const orvs_segment_t *seg, orvs_frame_t *f)
+{
+    if (seg->nch == 0 || seg->nch > ORVS_SEG_MAX_CH) {
+        f->flags |= ORVS_FRAME_OVERRUN;
+        return;
+    }
+    if (g_a.tim_ok) acquire_timer(seg, f);
+    else acquire_polled(seg, f);
+}
+
+void orvs_adc_frame_end(orvs_frame_t *f)
+{
+    (void)f;
+}
+
+void orvs_adc_stats(orvs_adc_stats_t *out)
+{
+    *out = g_a.st;
+}

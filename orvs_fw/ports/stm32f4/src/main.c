@@ -1,0 +1,142 @@
+/* ORVS on the STM32F4DISCOVERY: bring-up, then the measurement loop.
+ *
+ * Boot: clock (HSE 168 MHz, or a fallback with ORVS_ST_CLOCK_FALLBACK), LEDs and
+ * button, SysTick, USART2, watchdog, stored calibration table -> orvs_app_init.
+ * Loop, one frame per ORVS_LOOP_PERIOD_US slot: execute the plan's segments on the
+ * ADC, hand the frame to the app, feed it received bytes, tick it, LEDs, kick the
+ * watchdog, account the loop budget, then idle to the end of the slot. */
+#include <stdint.h>
+#include "adc.h"
+#include "board.h"
+#include "clock.h"
+#include "fault.h"
+#include "flash_table.h"
+#include "iwdg.h"
+#include "loop_budget.h"
+#include "timebase.h"
+#include "usart.h"
+#include "orvs_app/app.h"
+#ifdef ORVS_QEMU
+#include "semihost.h"
+#endif
+
+typedef struct {
+    orvs_app_t app;          /* large (table buffers): static storage */
+    orvs_frame_t frame;
+    orvs_app_io_t io;
+    orvs_clock_t clk;
+    orvs_loop_budget_t lb;
+    uint32_t tx_dropped_seen;
+    uint32_t meas_seen;
+    uint8_t button_prev;
+} orvs_port_t;
+
+static orvs_port_t g_port;
+
+static void port_write(void *ctx, const uint8_t *buf, uint16_t len)
+{
+    orvs_port_t *p = ctx;
+    if (orvs_usart_write(buf, len) != 0) {
+        /* The link could not keep up: a budget overrun of the output, reported. */
+        orvs_app_count_overrun(&p->app);
+    }
+}
+
+static void acquire_frame(orvs_port_t *p)
+{
+    orvs_segment_t seg;
+    orvs_app_plan_begin(&p->app, &seg);
+    orvs_adc_acquire(&seg, &p->frame);
+    while (orvs_app_plan_next(&p->app, &p->frame, &seg)) orvs_adc_acquire(&seg, &p->frame);
+    orvs_adc_frame_end(&p->frame);
+}
+
+static void serve_rx(orvs_port_t *p)
+{
+    uint8_t buf[128];
+    uint32_t n;
+    while ((n = orvs_usart_read(buf, sizeof buf)) > 0) orvs_app_on_rx(&p->app, buf, (uint16_t)n);
+}
+
+static void leds(orvs_port_t *p, int overran)
+{
+    orvs_led_toggle(ORVS_LED_BLUE);
+    int measuring = p->app.n.measurements != p->meas_seen;
+    p->meas_seen = p->app.n.measurements;
+    orvs_led(ORVS_LED_GREEN, measuring);
+    orvs_led(ORVS_LED_ORANGE, p->app.table_state != ORVS_TABLE_OK);
+    orvs_led(ORVS_LED_RED, overran || p->app.sticky_status != 0u);
+}
+
+static void report_boot(orvs_port_t *p, int watchdog_reset)
+{
+    if (watchdog_reset) orvs_fault_text(MAV_SEVERITY_ERROR, "RESET BY WATCHDOG");
+    if (p->clk.status) {
+        char line[48] = "CLOCK FALLBACK ";
+        const char *what = p->clk.source == ORVS_CLK_HSI_PLL ? "HSI PLL 168MHz" : "HSI 16MHz";
+        uint32_t n = 15;
+        for (uint32_t i = 0; what[i] && n < sizeof line - 1u; i++) line[n++] = what[i];
+        line[n] = '\0';
+        orvs_fault_text(MAV_SEVERITY_WARNING, line);
+    }
+    if (p->app.table_state == ORVS_TABLE_REFUSED)
+        orvs_fault_text(MAV_SEVERITY_WARNING, "STORED TABLE REFUSED: UNCALIBRATED");
+}
+
+int main(void)
+{
+    orvs_port_t *p = &g_port;
+    orvs_clock_init(&p->clk);
+    orvs_board_init();
+    orvs_led(ORVS_LED_RED, 1);                 /* on until the loop runs */
+    orvs_timebase_init(p->clk.sysclk_hz);
+    __asm volatile("cpsie i" ::: "memory");
+    orvs_usart_init(p->clk.pclk1_hz, ORVS_USART_BAUD);
+    int wdg_reset = orvs_iwdg_start();
+
+    p->io.write = port_write;
+    p->io.table_store = orvs_flash_table_store;
+    p->io.ctx = p;
+    uint32_t stored_len = 0;
+    const uint8_t *stored = orvs_flash_table_stored(&stored_len);
+    orvs_app_init(&p->app, &p->io, stored, stored_len);
+    p->app.sticky_status |= p->clk.status;
+    orvs_fault_init(p->app.sysid, p->app.compid);
+    report_boot(p, wdg_reset);
+
+    orvs_adc_init(&p->clk);
+    orvs_loop_budget_init(&p->lb, orvs_cycles_per_us());
+    uint64_t slot_us = orvs_time_us();
+
+    for (;;) {
+        orvs_loop_budget_start(&p->lb);
+        if (!orvs_adc_frame_begin(&p->frame)) break;   /* end of the replayed windows */
+        acquire_frame(p);
+        orvs_app_on_frame(&p->app, &p->frame);
+        serve_rx(p);
+        uint8_t b = (uint8_t)orvs_button_pressed();
+        uint64_t now = orvs_time_us();
+        if (b && !p->button_prev) orvs_app_send_status(&p->app, now);   /* a mark in the log */
+        p->button_prev = b;
+        orvs_app_tick(&p->app, now);
+        orvs_iwdg_kick();
+        int overran = orvs_loop_budget_end(&p->lb);
+        if (overran) orvs_app_count_overrun(&p->app);
+        p->app.load_percent = p->lb.load_percent;
+        leds(p, overran);
+        /* Idle to the end of the slot; after an overrun, restart the schedule. */
+        slot_us += ORVS_LOOP_PERIOD_US;
+        if (overran || orvs_time_us() > slot_us) slot_us = orvs_time_us();
+        else orvs_wait_until_us(slot_us);
+    }
+
+    /* Only the QEMU build gets here: final status, drain the link, exit. */
+    orvs_app_send_status(&p->app, orvs_time_us());
+    orvs_usart_flush();
+#ifdef ORVS_QEMU
+    orvs_semihost_exit(0u);
+#else
+    for (;;) {
+    }
+#endif
+}

@@ -1,0 +1,21 @@
+/* Sample windows linked into flash for the QEMU build (generated at build time
+ * from a .orvw window file by gen_replay.py). */
+#ifndef ORVS_STM32_REPLAY_H
+#define ORVS_STM32_REPLAY_H
+
+#include <stdint.h>
+#include "orvs/frame.h"
+
+typedef struct {
+    uint64_t t0_us;
+    uint32_t seq;
+    uint32_t first;   /* index of the frame's first sample in orvs_replay_samples */
+    uint16_t n;
+    uint16_t flags;
+} orvs_replay_frame_t;
+
+extern const orvs_replay_frame_t orvs_replay_frames[];
+extern const orvs_sample_t orvs_replay_samples[];
+extern const uint32_t orvs_replay_nframes;
+
+#endif

@@ -53,8 +53,9 @@ class SensorConfig:
     imu_rate_hz: float = 100.0
     gyro_arw_deg_rt_h: float = 1.0
     # Appendix 4.2 prints the drift amplitude as "1.7 rad/s^2", which cannot be a
-    # rate bias; 1.7 mrad/s (0.1 deg/s, MEMS-typical) is used. Frequency 0.01 Hz.
-    gyro_bias_amp_rad_s: float = 1.7e-3
+    # rate bias; 0.17 mrad/s (35 deg/h, about twice the ADIS16448 in-run bias
+    # stability that 4.2.5 bases the sensor set on) is used. Frequency 0.01 Hz.
+    gyro_bias_amp_rad_s: float = 1.7e-4
     gyro_bias_hz: float = 0.01
     gyro_range_rad_s: float = 5.0
     accel_noise_g: float = 0.1

@@ -1,0 +1,181 @@
+"""Filter consistency (thesis 7.4.1): innovations should be zero mean, commensurate
+with their predicted covariance (NIS against chi-square bounds) and white.
+Also the divergence detector that turns persistent trouble into flags.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from orvs_validate.ahrs.config import DivergenceConfig
+    from orvs_validate.ahrs.ekf import EkfResult, Flag, Innovations
+
+ArrayF = npt.NDArray[np.float64]
+
+
+def chi2_bounds(dof: int, n: int = 1, prob: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``prob`` bounds of the mean of n independent chi-square(dof) NIS values."""
+    from scipy.stats import chi2
+
+    a = (1.0 - prob) / 2.0
+    return float(chi2.ppf(a, dof * n) / n), float(chi2.ppf(1 - a, dof * n) / n)
+
+
+@dataclass
+class ConsistencyStats:
+    sensor: str
+    n: int
+    dof: int
+    mean: list[float]  # innovation mean per axis
+    std: list[float]  # innovation standard deviation per axis
+    predicted_std: list[float]  # rms of sqrt(S_ii)
+    nis_mean: float
+    nis_sample_bounds: tuple[float, float]  # 95 % per-sample chi-square(dof) bounds
+    nis_fraction_in_bounds: float  # fraction of samples inside them (0.95 if consistent)
+    window_s: float
+    nis_window_bounds: tuple[float, float]  # 95 % bounds of a window's mean NIS
+    nis_window_fraction_in_bounds: float
+    nis_in_bounds: bool  # >= 90 % of windows inside their 95 % bounds
+    whiteness_lags: int
+    whiteness_fraction: float  # autocorrelation lags inside +/-1.96/sqrt(n) (0.95 if white)
+    white: bool
+    rejected: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def autocorrelation(z: ArrayF, lags: int) -> ArrayF:
+    """Normalised autocorrelation (lags+1, dof) of each innovation column, lag 0 = 1."""
+    z = np.asarray(z, float)
+    z = z - z.mean(axis=0)
+    n = len(z)
+    nfft = 1 << int(np.ceil(np.log2(2 * n)))
+    f = np.fft.rfft(z, nfft, axis=0)
+    ac = np.fft.irfft(f * np.conj(f), nfft, axis=0)[: lags + 1]
+    return ac / np.where(ac[:1] > 0, ac[:1], 1.0)
+
+
+def spectrum(t: ArrayF, z: ArrayF) -> tuple[ArrayF, ArrayF]:
+    """One-sided PSD of each innovation column (Welch), as Fig. 7.13: (f Hz, PSD units^2/Hz)."""
+    from scipy import signal
+
+    fs = 1.0 / float(np.median(np.diff(t)))
+    f, p = signal.welch(
+        np.asarray(z, float) - np.mean(z, axis=0), fs=fs, nperseg=min(len(t), 1024), axis=0
+    )
+    return f, p
+
+
+def _window_means(t: ArrayF, nis: ArrayF, window_s: float) -> tuple[ArrayF, ArrayF, int]:
+    if len(t) < 2:
+        return np.zeros(0), np.zeros(0), 1
+    dt = float(np.median(np.diff(t)))
+    w = max(1, round(window_s / dt))
+    m = len(nis) // w
+    if m == 0:
+        return np.array([float(t[0])]), np.array([float(nis.mean())]), len(nis)
+    return t[: m * w : w], nis[: m * w].reshape(m, w).mean(axis=1), w
+
+
+def consistency(
+    inn: Innovations, sensor: str, t_min: float = -np.inf, window_s: float = 10.0, lags: int = 50
+) -> ConsistencyStats:
+    """Statistics of the accepted innovations after ``t_min`` (s)."""
+    sel = inn.accepted & (inn.t >= t_min)
+    z, nis, t, sd = inn.z[sel], inn.nis[sel], inn.t[sel], inn.s_diag[sel]
+    n, dof = len(z), inn.dof
+    lo, hi = chi2_bounds(dof)
+    if n < 3:
+        nan = [float("nan")] * dof
+        return ConsistencyStats(
+            sensor,
+            n,
+            dof,
+            nan,
+            nan,
+            nan,
+            float("nan"),
+            (lo, hi),
+            float("nan"),
+            window_s,
+            (lo, hi),
+            float("nan"),
+            False,
+            lags,
+            float("nan"),
+            False,
+            int((~inn.accepted).sum()),
+        )
+    _, wm, w = _window_means(t, nis, window_s)
+    wlo, whi = chi2_bounds(dof, w)
+    wfrac = float(np.mean((wm >= wlo) & (wm <= whi)))
+    lags_ = min(lags, n - 1)
+    ac = autocorrelation(z, lags_)[1:]
+    band = 1.96 / np.sqrt(n)
+    wf = float(np.mean(np.abs(ac) <= band))
+    return ConsistencyStats(
+        sensor=sensor,
+        n=n,
+        dof=dof,
+        mean=z.mean(axis=0).tolist(),
+        std=z.std(axis=0).tolist(),
+        predicted_std=np.sqrt(sd.mean(axis=0)).tolist(),
+        nis_mean=float(nis.mean()),
+        nis_sample_bounds=(lo, hi),
+        nis_fraction_in_bounds=float(np.mean((nis >= lo) & (nis <= hi))),
+        window_s=window_s,
+        nis_window_bounds=(wlo, whi),
+        nis_window_fraction_in_bounds=wfrac,
+        nis_in_bounds=wfrac >= 0.9,
+        whiteness_lags=lags_,
+        whiteness_fraction=wf,
+        white=wf >= 0.9,
+        rejected=int((~inn.accepted).sum()),
+    )
+
+
+def all_consistency(
+    res: EkfResult, t_min: float = -np.inf, window_s: float = 10.0
+) -> dict[str, ConsistencyStats]:
+    return {k: consistency(v, k, t_min, window_s) for k, v in res.innovations.items() if len(v.t)}
+
+
+def detect_divergence(res: EkfResult, cfg: DivergenceConfig) -> list[Flag]:
+    """Flags for covariance blow-up and for NIS persistently above its bound."""
+    from orvs_validate.ahrs.ekf import Flag, _intervals
+
+    flags: list[Flag] = []
+    sig = np.sqrt(np.max(np.diagonal(res.att_cov, axis1=1, axis2=2), axis=1))
+    big = ~np.isfinite(sig) | (sig > np.radians(cfg.att_sigma_limit_deg))
+    for a, b, _ in _intervals(res.t, big):
+        flags.append(
+            Flag(a, b, "cov_blowup", f"attitude 1-sigma above {cfg.att_sigma_limit_deg} deg")
+        )
+    for name, inn in res.innovations.items():
+        if len(inn.t) < 10:
+            continue
+        # Gated samples count at their (large) NIS: rejecting everything is divergence too.
+        nis = np.where(np.isfinite(inn.nis), inn.nis, 1e6)
+        tw, wm, w = _window_means(inn.t, nis, cfg.nis_window_s)
+        from scipy.stats import chi2
+
+        upper = float(chi2.ppf(0.999, inn.dof * w) / w)
+        high = wm > upper
+        need = max(1, int(np.ceil(cfg.nis_persist_s / cfg.nis_window_s)))
+        for a, b, c in _intervals(tw, high):
+            if c >= need:
+                flags.append(
+                    Flag(
+                        a,
+                        b + cfg.nis_window_s,
+                        "nis_high",
+                        f"{name} NIS above its 99.9 % bound for {c * cfg.nis_window_s:.0f} s: filter inconsistent or diverging",
+                    )
+                )
+    return flags

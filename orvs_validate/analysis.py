@@ -1,0 +1,278 @@
+"""One validation: measured vs predicted beacon angles, pass by pass, with the
+thesis 7.4 bands and the bound on the attitude error the data supports.
+
+Per sample i (axis x: body x-z plane, mostly pitch; axis y: y-z plane, roll):
+    d_i = measured_i - predicted_i = e_i (attitude error) + n_i (sensor) + g_i (GPS)
+so |e_i| <= |d_i| + sigma_i + G_i with sigma_i the sensor 1-sigma (from SNR)
+and G_i the GPS band. The pass bound is the largest such value over the pass,
+the flight bound the largest over passes (the thesis's "<= 0.9 deg").
+
+Three ways to handle the GPS, all reported:
+- ``raw``: GPS as logged, fixed band G = drift rate x pass duration through the
+  pass geometry (the band the thesis draws);
+- ``thesis``: per-pass most-likely GPS drift (offset) removed, same fixed band
+  (Fig. 7.9 - 7.11);
+- ``estimated``: offsets fitted jointly with roll/pitch biases, band from the
+  offsets' own fitted uncertainty instead of the fixed band.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from orvs.errors import OrvsError
+from orvs_validate.align import Alignment
+from orvs_validate.fit import FitResult, fit_bias_and_drift
+from orvs_validate.flightlog import AttitudeSeries, PositionSeries, SensorSeries
+from orvs_validate.linkbudget import link_budget_sigma
+from orvs_validate.passes import find_passes
+from orvs_validate.predict import make_track, position_jacobian, predict_angles
+from orvs_validate.survey import Survey
+
+ArrayF = npt.NDArray[np.float64]
+MODES = ("raw", "thesis", "estimated")
+D = np.degrees
+
+
+@dataclass
+class AxisStats:
+    mean_deg: float
+    rms_deg: float
+    max_abs_deg: float
+    frac_outside_dotted: float  # |d| > sigma + G
+    frac_outside_solid: float  # |d| > sigma + G + expected accuracy
+    bound_deg: float
+
+
+@dataclass
+class PassResult:
+    index: int
+    t0: float
+    t1: float
+    duration_s: float
+    n: int
+    min_range_m: float
+    height_m: float
+    sensor_sigma_deg: tuple[float, float]  # median over the pass, x and y
+    link_budget_sigma_deg: float  # median at the pass's ranges (nan if unavailable)
+    gps_band_deg: dict[str, tuple[float, float]]  # mode -> median band x, y
+    offset_thesis_m: tuple[float, float, float]
+    offset_joint_m: tuple[float, float, float]
+    offset_joint_sigma_m: tuple[float, float, float]
+    stats: dict[str, dict[str, AxisStats]]  # mode -> "x"/"y" -> stats
+    bound_deg: dict[str, float]  # mode -> max over axes
+
+
+@dataclass
+class Samples:
+    """Per-measurement arrays of the passes (for plots and the replay)."""
+
+    t: ArrayF
+    pass_id: npt.NDArray[np.int64]
+    mx: ArrayF
+    my: ArrayF
+    sx: ArrayF
+    sy: ArrayF
+    lb_sigma: ArrayF
+    pred: dict[str, tuple[ArrayF, ArrayF]]
+    band: dict[str, tuple[ArrayF, ArrayF]]
+    q: ArrayF
+    p_ant: ArrayF
+    rng: ArrayF
+
+
+@dataclass
+class Analysis:
+    attitude_source: str
+    position_source: str
+    alignment: Alignment
+    passes: list[PassResult]
+    dropped_runs: int
+    n_measurements: int
+    n_valid: int
+    fit_joint: FitResult
+    fit_thesis: FitResult
+    bound_deg: dict[str, float]
+    expected_deg: tuple[float, float]  # outer band for x (pitch) and y (roll)
+    samples: Samples
+    notes: list[str] = field(default_factory=list)
+
+    def summary(self) -> dict[str, object]:
+        """Everything but the per-sample arrays, JSON-ready."""
+        fj = self.fit_joint
+        return {
+            "attitude_source": self.attitude_source,
+            "position_source": self.position_source,
+            "alignment": asdict(self.alignment),
+            "n_measurements": self.n_measurements,
+            "n_valid": self.n_valid,
+            "n_passes": len(self.passes),
+            "dropped_short_runs": self.dropped_runs,
+            "bound_deg": self.bound_deg,
+            "bound_tightening_deg": self.bound_deg["thesis"] - self.bound_deg["estimated"],
+            "roll_bias_deg": D(fj.roll_bias),
+            "roll_bias_sigma_deg": D(fj.roll_bias_sigma),
+            "pitch_bias_deg": D(fj.pitch_bias),
+            "pitch_bias_sigma_deg": D(fj.pitch_bias_sigma),
+            "fit": {
+                "chi2_red": fj.chi2_red,
+                "residual_lag1_autocorrelation": fj.rho,
+                "converged": fj.success,
+            },
+            "expected_deg": {"x_pitch": self.expected_deg[0], "y_roll": self.expected_deg[1]},
+            "passes": [asdict(p) for p in self.passes],
+            "notes": self.notes,
+        }
+
+
+def _stats(d: ArrayF, s: ArrayF, g: ArrayF, expected: float) -> AxisStats:
+    a = np.abs(d)
+    return AxisStats(
+        mean_deg=float(D(np.mean(d))),
+        rms_deg=float(D(np.sqrt(np.mean(d * d)))),
+        max_abs_deg=float(D(np.max(a))),
+        frac_outside_dotted=float(np.mean(a > s + g)),
+        frac_outside_solid=float(np.mean(a > s + g + np.radians(expected))),
+        bound_deg=float(D(np.max(a + s + g))),
+    )
+
+
+def analyse(
+    sensor: SensorSeries,
+    att: AttitudeSeries,
+    pos: PositionSeries,
+    survey: Survey,
+    alignment: Alignment,
+    sensor_name: str = "sensor",
+) -> Analysis:
+    """``sensor.t`` must already be on the autopilot clock."""
+    notes: list[str] = []
+    valid = sensor.valid()
+    n_valid = int(valid.sum())
+    if n_valid == 0:
+        raise OrvsError(
+            f"{sensor_name}: none of {len(sensor)} ORVS measurements is valid: the beacon was never in view"
+        )
+    track = make_track(att, pos, survey, sensor.t)
+    usable = valid & track.ok
+    if not usable.any():
+        raise OrvsError(
+            f"{sensor_name}: {n_valid} valid measurements, but none while the log has both attitude and "
+            "position: the sensor stream does not overlap the flight"
+        )
+    lost = int((valid & ~track.ok).sum())
+    if lost:
+        notes.append(
+            f"{lost} valid measurements fall outside the attitude/GPS coverage and are not used"
+        )
+    passes, dropped = find_passes(sensor.t, usable, survey.max_gap_s, survey.min_samples)
+    if not passes:
+        raise OrvsError(
+            f"{sensor_name}: valid measurements never form a pass of >= {survey.min_samples} samples "
+            f"(gaps <= {survey.max_gap_s} s): the beacon was never in view long enough"
+        )
+    idx = np.concatenate([p.idx for p in passes])
+    pid = np.concatenate([np.full(len(p.idx), p.index) for p in passes])
+    t = sensor.t[idx]
+    q, p_ant = track.q[idx], track.p_ant[idx]
+    mx, my = sensor.angle_x[idx], sensor.angle_y[idx]
+    # sensor 1-sigma from the measured SNR; never below 0.01 deg (calibration residual)
+    floor = np.radians(0.01)
+    sx = np.maximum(sensor.sigma_x[idx], floor)
+    sy = np.maximum(sensor.sigma_y[idx], floor)
+    k = len(passes)
+
+    px0, py0, rng = predict_angles(q, p_ant, survey)
+    fit_t = fit_bias_and_drift(q, p_ant, mx, my, sx, sy, pid, k, survey, fit_bias=False)
+    fit_j = fit_bias_and_drift(q, p_ant, mx, my, sx, sy, pid, k, survey, fit_bias=True)
+    pxt, pyt, _ = predict_angles(q, p_ant, survey, fit_t.offsets[pid])
+    pxj, pyj, _ = predict_angles(q, p_ant, survey, fit_j.offsets[pid])
+
+    jac = position_jacobian(q, p_ant, survey)  # (n, 2, 3) rad/m
+    jn = np.linalg.norm(jac, axis=2)  # worst-direction sensitivity, (n, 2)
+    dur = np.array([p.duration for p in passes])[pid]
+    g_fixed = jn * (survey.gps_drift_rate_mps * dur)[:, None]
+    # estimated: the fitted offset's uncertainty through the geometry, plus the
+    # drift during half the pass on top of the pass-centred offset only if no drift rate given
+    osig = fit_j.offset_sigma[pid]
+    g_est = np.sqrt(np.einsum("nak,nk->na", jac**2, osig**2))
+    lb = link_budget_sigma(survey, rng)
+
+    pred = {"raw": (px0, py0), "thesis": (pxt, pyt), "estimated": (pxj, pyj)}
+    band = {
+        "raw": (g_fixed[:, 0], g_fixed[:, 1]),
+        "thesis": (g_fixed[:, 0], g_fixed[:, 1]),
+        "estimated": (g_est[:, 0], g_est[:, 1]),
+    }
+    exp_x, exp_y = survey.expected_pitch_deg, survey.expected_roll_deg
+    results: list[PassResult] = []
+    for p in passes:
+        m = pid == p.index
+        stats: dict[str, dict[str, AxisStats]] = {}
+        bounds: dict[str, float] = {}
+        for mode in MODES:
+            (ppx, ppy), (gx, gy) = pred[mode], band[mode]
+            okx = np.isfinite(ppx[m])
+            sxm = _stats((mx - ppx)[m][okx], sx[m][okx], gx[m][okx], exp_x)
+            sym = _stats((my - ppy)[m][okx], sy[m][okx], gy[m][okx], exp_y)
+            stats[mode] = {"x": sxm, "y": sym}
+            bounds[mode] = max(sxm.bound_deg, sym.bound_deg)
+        results.append(
+            PassResult(
+                index=p.index,
+                t0=p.t0,
+                t1=p.t1,
+                duration_s=p.duration,
+                n=int(m.sum()),
+                min_range_m=float(np.min(rng[m])),
+                height_m=float(-np.median(p_ant[m, 2])),
+                sensor_sigma_deg=(float(D(np.median(sx[m]))), float(D(np.median(sy[m])))),
+                link_budget_sigma_deg=float(D(np.nanmedian(lb[m])))
+                if np.isfinite(lb[m]).any()
+                else float("nan"),
+                gps_band_deg={
+                    md: (float(D(np.median(band[md][0][m]))), float(D(np.median(band[md][1][m]))))
+                    for md in MODES
+                },
+                offset_thesis_m=tuple(float(v) for v in fit_t.offsets[p.index]),
+                offset_joint_m=tuple(float(v) for v in fit_j.offsets[p.index]),
+                offset_joint_sigma_m=tuple(float(v) for v in fit_j.offset_sigma[p.index]),
+                stats=stats,
+                bound_deg=bounds,
+            )
+        )
+    flight_bound = {md: max(r.bound_deg[md] for r in results) for md in MODES}
+    if not np.isfinite(lb).any():
+        notes.append("link-budget sigma unavailable (link_budget package not importable)")
+    samples = Samples(
+        t=t,
+        pass_id=pid,
+        mx=mx,
+        my=my,
+        sx=sx,
+        sy=sy,
+        lb_sigma=lb,
+        pred=pred,
+        band=band,
+        q=q,
+        p_ant=p_ant,
+        rng=rng,
+    )
+    return Analysis(
+        attitude_source=att.source,
+        position_source=pos.source,
+        alignment=alignment,
+        passes=results,
+        dropped_runs=dropped,
+        n_measurements=len(sensor),
+        n_valid=n_valid,
+        fit_joint=fit_j,
+        fit_thesis=fit_t,
+        bound_deg=flight_bound,
+        expected_deg=(exp_x, exp_y),
+        samples=samples,
+        notes=notes,
+    )

@@ -1,0 +1,163 @@
+"""Most-likely GPS drift per pass (thesis 7.4) and the attitude-estimate roll
+and pitch biases, fitted jointly with scipy.optimize.least_squares.
+
+Model: measured angles = predicted(attitude with Euler bias (b_r, b_p) removed,
+GPS antenna position + o_k) + sensor noise, with one position offset o_k
+(NED, m) per pass k and a Gaussian prior o_k ~ N(0, offset_sigma^2) (the
+GPS grade: ~0.05 m for RTK, metres for a COTS receiver). Across the +/-12 deg
+view a horizontal offset and an attitude bias move the angles almost alike, so
+with a loose prior the biases are poorly determined: the covariance says so.
+
+Uncertainties: the Gauss-Newton covariance, scaled by the reduced chi-square
+when it exceeds 1 and by (1 + rho)/(1 - rho) for the lag-1 autocorrelation rho
+of the residuals within passes (attitude and GPS errors are not white).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from orvs_validate.predict import apply_bias, predict_angles
+from orvs_validate.survey import Survey
+
+ArrayF = npt.NDArray[np.float64]
+
+
+@dataclass
+class FitResult:
+    roll_bias: float  # rad
+    pitch_bias: float
+    roll_bias_sigma: float
+    pitch_bias_sigma: float
+    offsets: ArrayF  # (K, 3) m NED
+    offset_sigma: ArrayF  # (K, 3) m
+    chi2_red: float
+    rho: float
+    fit_bias: bool
+    success: bool
+    message: str
+
+
+def fit_bias_and_drift(
+    q: ArrayF,
+    p_ant: ArrayF,
+    ax: ArrayF,
+    ay: ArrayF,
+    sx: ArrayF,
+    sy: ArrayF,
+    pass_id: npt.NDArray[np.int64],
+    n_pass: int,
+    survey: Survey,
+    fit_bias: bool = True,
+    fit_offsets: bool = True,
+) -> FitResult:
+    from scipy import sparse
+    from scipy.optimize import least_squares
+
+    n = len(ax)
+    nb = 2 if fit_bias else 0
+    no = 3 * n_pass if fit_offsets else 0
+    sig_o = survey.gps_offset_sigma_m
+
+    def unpack(x: ArrayF) -> tuple[float, float, ArrayF]:
+        br, bp = (x[0], x[1]) if fit_bias else (0.0, 0.0)
+        o = x[nb:].reshape(n_pass, 3) if fit_offsets else np.zeros((n_pass, 3))
+        return br, bp, o
+
+    def model(x: ArrayF) -> tuple[ArrayF, ArrayF]:
+        br, bp, o = unpack(x)
+        qc = apply_bias(q, br, bp) if fit_bias else q
+        px, py, _ = predict_angles(qc, p_ant, survey, o[pass_id])
+        return px, py
+
+    def fun(x: ArrayF) -> ArrayF:
+        px, py = model(x)
+        parts = [(ax - px) / sx, (ay - py) / sy]
+        if fit_offsets:
+            parts.append(x[nb:] / sig_o)
+        return np.nan_to_num(np.concatenate(parts), nan=0.0)
+
+    rows_o = np.arange(2 * n, 2 * n + no)
+
+    def jac(x: ArrayF) -> sparse.csr_matrix:
+        px0, py0 = model(x)
+        cols, data_r, data_c = [], [], []
+        for k in range(nb):
+            h = 1e-5
+            x1 = x.copy()
+            x1[k] += h
+            px, py = model(x1)
+            d = np.concatenate([-(px - px0) / h / sx, -(py - py0) / h / sy])
+            data_r.append(np.arange(2 * n))
+            data_c.append(np.full(2 * n, k))
+            cols.append(d)
+        if fit_offsets:
+            for k in range(3):
+                h = 1e-3
+                x1 = x.copy()
+                x1[nb + k :: 3] += h  # every pass at once: rows depend on their own pass only
+                px, py = model(x1)
+                d = np.concatenate([-(px - px0) / h / sx, -(py - py0) / h / sy])
+                data_r.append(np.arange(2 * n))
+                data_c.append(nb + 3 * np.concatenate([pass_id, pass_id]) + k)
+                cols.append(d)
+            data_r.append(rows_o)
+            data_c.append(np.arange(nb, nb + no))
+            cols.append(np.full(no, 1.0 / sig_o))
+        vals = np.nan_to_num(np.concatenate(cols))
+        return sparse.csr_matrix(
+            (vals, (np.concatenate(data_r), np.concatenate(data_c))), shape=(2 * n + no, nb + no)
+        )
+
+    x0 = np.zeros(nb + no)
+    if nb + no == 0:
+        raise ValueError("nothing to fit")
+    res = least_squares(
+        fun,
+        x0,
+        jac=jac,
+        method="trf",
+        tr_solver="lsmr",
+        loss="soft_l1",
+        f_scale=3.0,
+        x_scale="jac",
+        max_nfev=30,
+    )
+    r = fun(res.x)[: 2 * n]
+    dof = max(2 * n - (nb + no), 1)
+    chi2 = float(np.sum(r**2) / dof)
+    # lag-1 autocorrelation of the residuals within passes
+    same = pass_id[1:] == pass_id[:-1]
+    rho = 0.0
+    if same.sum() > 10:
+        rs = []
+        for rr in (r[:n], r[n:]):
+            a, b = rr[1:][same], rr[:-1][same]
+            den = np.sqrt(np.sum(a * a) * np.sum(b * b))
+            rs.append(float(np.sum(a * b) / den) if den > 0 else 0.0)
+        rho = float(np.clip(np.mean(rs), 0.0, 0.95))
+    infl = max(chi2, 1.0) * (1 + rho) / (1 - rho)
+    J = jac(res.x)
+    jtj = (J.T @ J).toarray()
+    try:
+        cov = np.linalg.pinv(jtj) * infl
+    except np.linalg.LinAlgError:
+        cov = np.full_like(jtj, np.nan)
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    br, bp, o = unpack(res.x)
+    return FitResult(
+        roll_bias=float(br),
+        pitch_bias=float(bp),
+        roll_bias_sigma=float(sd[0]) if fit_bias else float("nan"),
+        pitch_bias_sigma=float(sd[1]) if fit_bias else float("nan"),
+        offsets=o,
+        offset_sigma=sd[nb:].reshape(n_pass, 3) if fit_offsets else np.zeros((n_pass, 3)),
+        chi2_red=chi2,
+        rho=rho,
+        fit_bias=fit_bias,
+        success=bool(res.success),
+        message=str(res.message),
+    )

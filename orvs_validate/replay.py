@@ -1,0 +1,76 @@
+"""3-D replay of a validation as a Rerun recording (``.rrd``, rerun-sdk, saved
+to a file; no viewer is started). Open it with ``rerun flight.rrd``.
+
+Entities (NED metres about the beacon, shown with z down as NED is):
+- ``world/beacon``: the surveyed beacon;
+- ``world/trajectory``: the GPS track through the passes;
+- ``world/rays/measured`` and ``world/rays/predicted``: per measurement (on
+  the ``time`` timeline), arrows from the aperture along the measured and the
+  predicted beacon direction, out to the predicted range;
+- ``angles/{x,y}/{measured,predicted,band_lo,band_hi}``: the angle time series
+  (deg) with the sensor band, as scalars on the ``time`` timeline.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from orvs.geometry import quat_to_dcm, vector_from_angles
+from orvs_validate.analysis import Analysis
+from orvs_validate.survey import Survey
+
+MAX_RAYS = 20000  # decimate rays on long flights; the scalars keep every sample
+
+
+def write_rrd(a: Analysis, survey: Survey, path: Path, mode: str = "thesis") -> Path:
+    import rerun as rr
+
+    s = a.samples
+    rec = rr.RecordingStream("orvs_validate")
+    tmp = path.with_name(f".{path.name}.tmp")
+    rec.save(str(tmp))
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
+    rec.log(
+        "world/beacon",
+        rr.Points3D([[0.0, 0.0, 0.0]], radii=1.0, colors=[[255, 200, 0]]),
+        static=True,
+    )
+    strips = [s.p_ant[s.pass_id == k] for k in np.unique(s.pass_id)]
+    rec.log("world/trajectory", rr.LineStrips3D(strips, colors=[[80, 80, 255]]), static=True)
+
+    r_ns = quat_to_dcm(s.q) @ survey.r_bs  # sensor -> NED
+    px, py = s.pred[mode]
+    um = np.einsum("nij,nj->ni", r_ns, vector_from_angles(s.mx, s.my))
+    up = np.einsum("nij,nj->ni", r_ns, vector_from_angles(np.nan_to_num(px), np.nan_to_num(py)))
+    step = max(1, len(s.t) // MAX_RAYS)
+    times = rr.TimeColumn("time", duration=s.t[::step])
+    org = s.p_ant[::step]
+    ln = s.rng[::step, None]
+    rec.send_columns(
+        "world/rays/measured",
+        indexes=[times],
+        columns=rr.Arrows3D.columns(origins=org, vectors=um[::step] * ln),
+    )
+    rec.send_columns(
+        "world/rays/predicted",
+        indexes=[times],
+        columns=rr.Arrows3D.columns(origins=org, vectors=up[::step] * ln),
+    )
+    t_all = rr.TimeColumn("time", duration=s.t)
+    d = np.degrees
+    for axis, m, sg, p in (("x", s.mx, s.sx, px), ("y", s.my, s.sy, py)):
+        for name, v in (
+            ("measured", m),
+            ("predicted", p),
+            ("band_lo", m - sg),
+            ("band_hi", m + sg),
+        ):
+            rec.send_columns(
+                f"angles/{axis}/{name}", indexes=[t_all], columns=rr.Scalars.columns(scalars=d(v))
+            )
+    rec.flush()
+    rec.disconnect()
+    tmp.replace(path)
+    return path

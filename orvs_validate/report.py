@@ -1,0 +1,286 @@
+"""Report of a validation: PNGs, a self-contained HTML page (PNGs inlined),
+a JSON summary, and a one-screen text summary.
+
+Plot conventions (thesis Fig. 7.9 - 7.11, REFERENCE.md): measured angle red in
+a red 1-sigma band (SNR-based), predicted angle black in a grey GPS band
+(drift rate x pass duration through the pass geometry, after removing the
+per-pass most-likely drift); difference plot with dotted red lines at
++/-(sensor 1-sigma + GPS band) and solid red lines a further expected-attitude-
+accuracy outside (x-z plane: pitch, y-z plane: roll).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orvs_validate.analysis import MODES, Analysis
+
+D = np.degrees
+GRID_ROWS = 8  # passes per grid page
+MAX_GRID_PAGES = 4
+
+
+def atomic_write(path: Path, data: bytes | str) -> None:
+    """Write via a temporary file in the same folder and os.replace."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    b = data.encode() if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(b)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _save(fig: Any, path: Path) -> None:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    atomic_write(path, buf.getvalue())
+
+
+def _angle_axes(
+    ax: Any, t: np.ndarray, m: np.ndarray, s: np.ndarray, p: np.ndarray, g: np.ndarray, label: str
+) -> None:
+    ax.fill_between(t, D(p - g), D(p + g), color="0.75", lw=0, label="GPS band")
+    ax.fill_between(t, D(m - s), D(m + s), color="red", alpha=0.25, lw=0, label="sensor 1-sigma")
+    ax.plot(t, D(p), "k-", lw=1.0, label="predicted")
+    ax.plot(t, D(m), "r-", lw=0.9, label="measured")
+    ax.set_ylabel(label)
+    ax.grid(alpha=0.3)
+
+
+def _diff_axes(
+    ax: Any, t: np.ndarray, dx: np.ndarray, dy: np.ndarray, inner: np.ndarray, expected: float
+) -> None:
+    ax.plot(t, D(dx), "b-", lw=0.9, label="x-z plane")
+    ax.plot(t, D(dy), "g-", lw=0.9, label="y-z plane")
+    ax.plot(t, D(inner), "r:", lw=1.0)
+    ax.plot(t, -D(inner), "r:", lw=1.0)
+    ax.plot(t, D(inner) + expected, "r-", lw=1.0)
+    ax.plot(t, -D(inner) - expected, "r-", lw=1.0)
+    ax.set_ylabel("difference [deg]")
+    ax.grid(alpha=0.3)
+
+
+def make_plots(a: Analysis, out: Path, mode: str = "thesis") -> dict[str, list[Path]]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = a.samples
+    px, py = s.pred[mode]
+    gx, gy = s.band[mode]
+    t0 = float(s.t[0]) if len(s.t) else 0.0
+    paths: dict[str, list[Path]] = {"grid": [], "enlarged": []}
+    n = len(a.passes)
+    pages = [a.passes[i : i + GRID_ROWS] for i in range(0, n, GRID_ROWS)][:MAX_GRID_PAGES]
+    exp = min(a.expected_deg)  # one outer offset for both lines on the grid, like Fig. 7.9
+    for pg, chunk in enumerate(pages):
+        fig, axes = plt.subplots(len(chunk), 3, figsize=(13, 2.0 * len(chunk) + 0.8), squeeze=False)
+        for row, pr in zip(axes, chunk, strict=True):
+            m = s.pass_id == pr.index
+            tt = s.t[m] - pr.t0
+            _angle_axes(row[0], tt, s.mx[m], s.sx[m], px[m], gx[m], "x-z [deg]")
+            _angle_axes(row[1], tt, s.my[m], s.sy[m], py[m], gy[m], "y-z [deg]")
+            inner = np.maximum(s.sx[m] + gx[m], s.sy[m] + gy[m])
+            _diff_axes(row[2], tt, s.mx[m] - px[m], s.my[m] - py[m], inner, exp)
+            row[0].annotate(
+                f"pass {pr.index}\nt={pr.t0 - t0:.0f} s",
+                xy=(-0.32, 0.5),
+                xycoords="axes fraction",
+                va="center",
+                fontsize=8,
+            )
+        for ax in axes[-1]:
+            ax.set_xlabel("time in pass [s]")
+        axes[0][0].set_title("angle in body x-z plane")
+        axes[0][1].set_title("angle in body y-z plane")
+        axes[0][2].set_title("measured - predicted")
+        axes[0][0].legend(fontsize=6, loc="best")
+        fig.tight_layout()
+        p = out / f"passes_grid_{pg + 1}.png"
+        _save(fig, p)
+        plt.close(fig)
+        paths["grid"].append(p)
+
+    if a.passes:
+        pr = max(a.passes, key=lambda r: r.n)  # the pass with most measurements
+        m = s.pass_id == pr.index
+        tt = s.t[m] - pr.t0
+        fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        _angle_axes(axes[0], tt, s.mx[m], s.sx[m], px[m], gx[m], "x-z plane [deg]")
+        _angle_axes(axes[1], tt, s.my[m], s.sy[m], py[m], gy[m], "y-z plane [deg]")
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"pass {pr.index} (Fig. 7.10 style), range >= {pr.min_range_m:.0f} m")
+        axes[1].set_xlabel("time in pass [s]")
+        fig.tight_layout()
+        p1 = out / f"pass_{pr.index}_angles.png"
+        _save(fig, p1)
+        plt.close(fig)
+        fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        for ax, d, sg, g, e, name in (
+            (axes[0], s.mx[m] - px[m], s.sx[m], gx[m], a.expected_deg[0], "x-z plane (pitch)"),
+            (axes[1], s.my[m] - py[m], s.sy[m], gy[m], a.expected_deg[1], "y-z plane (roll)"),
+        ):
+            ax.plot(tt, D(d), "b-" if ax is axes[0] else "g-", lw=0.9)
+            ax.plot(tt, D(sg + g), "r:", tt, -D(sg + g), "r:")
+            ax.plot(tt, D(sg + g) + e, "r-", tt, -D(sg + g) - e, "r-")
+            ax.set_ylabel(f"{name} [deg]")
+            ax.grid(alpha=0.3)
+        axes[0].set_title(f"pass {pr.index}: measured - predicted (Fig. 7.11 style)")
+        axes[1].set_xlabel("time in pass [s]")
+        fig.tight_layout()
+        p2 = out / f"pass_{pr.index}_difference.png"
+        _save(fig, p2)
+        plt.close(fig)
+        paths["enlarged"] = [p1, p2]
+    return paths
+
+
+def _img(p: Path) -> str:
+    b64 = base64.b64encode(p.read_bytes()).decode()
+    return f'<img alt="{html.escape(p.name)}" src="data:image/png;base64,{b64}" style="max-width:100%">'
+
+
+def _f(v: Any, nd: int = 3) -> str:
+    if isinstance(v, float):
+        return "nan" if not np.isfinite(v) else f"{v:.{nd}f}"
+    return html.escape(str(v))
+
+
+def write_html(
+    a: Analysis, out: Path, plots: dict[str, list[Path]], inputs: dict[str, Any]
+) -> Path:
+    sm = a.summary()
+    al = a.alignment
+    rows = []
+    for p in a.passes:
+        st = p.stats["thesis"]
+        rows.append(
+            "<tr>"
+            + "".join(
+                f"<td>{_f(v)}</td>"
+                for v in (
+                    p.index,
+                    p.t0,
+                    p.duration_s,
+                    p.n,
+                    p.min_range_m,
+                    p.sensor_sigma_deg[0],
+                    p.link_budget_sigma_deg,
+                    p.gps_band_deg["thesis"][0],
+                    p.gps_band_deg["thesis"][1],
+                    st["x"].mean_deg,
+                    st["x"].rms_deg,
+                    st["x"].max_abs_deg,
+                    st["y"].mean_deg,
+                    st["y"].rms_deg,
+                    st["y"].max_abs_deg,
+                    st["x"].frac_outside_dotted,
+                    st["y"].frac_outside_dotted,
+                    p.bound_deg["raw"],
+                    p.bound_deg["thesis"],
+                    p.bound_deg["estimated"],
+                )
+            )
+            + "</tr>"
+        )
+    head = (
+        "pass,t0 [s],duration [s],n,min range [m],sensor 1σ [deg],link-budget 1σ [deg],GPS band x [deg],GPS band y [deg],"
+        "mean dx,RMS dx,max |dx|,mean dy,RMS dy,max |dy|,outside dotted x,outside dotted y,"
+        "bound raw [deg],bound thesis [deg],bound estimated [deg]"
+    ).split(",")
+    settings = "".join(
+        f"<tr><td>{html.escape(k)}</td><td>{_f(v)}</td></tr>" for k, v in inputs.items()
+    )
+    b = a.bound_deg
+    body = f"""<!doctype html><html><head><meta charset="utf-8"><title>ORVS flight validation</title>
+<style>body{{font-family:sans-serif;margin:2em;max-width:1300px}} table{{border-collapse:collapse;font-size:12px}}
+td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}} th{{background:#eee}} .big{{font-size:20px}}</style></head><body>
+<h1>ORVS flight validation</h1>
+<p class="big">The data bound the attitude-estimate error at <b>&le; {b["thesis"]:.2f} deg</b>
+(thesis method: per-pass GPS drift removed, fixed {inputs.get("gps.drift_rate_mps", "?")} m/s band);
+{b["estimated"]:.2f} deg with the fitted drift uncertainty instead of the fixed band; {b["raw"]:.2f} deg without the drift estimate.</p>
+<p>Recovered attitude-estimate biases (joint fit with per-pass GPS offsets):
+roll {sm["roll_bias_deg"]:+.3f} &plusmn; {sm["roll_bias_sigma_deg"]:.3f} deg,
+pitch {sm["pitch_bias_deg"]:+.3f} &plusmn; {sm["pitch_bias_sigma_deg"]:.3f} deg (1σ).
+Attitude source: <b>{html.escape(a.attitude_source)}</b>; position source: <b>{html.escape(a.position_source)}</b>.
+Time alignment: {html.escape(al.method)}, offset {al.offset_s:.4f} &plusmn; {al.offset_sigma_s * 1e3:.2f} ms,
+drift {al.drift_ppm:.2f} &plusmn; {al.drift_sigma_ppm:.2f} ppm.
+{a.n_valid} valid of {a.n_measurements} measurements in {len(a.passes)} passes ({a.dropped_runs} short runs dropped).</p>
+<h2>Passes (Fig. 7.9 style)</h2>{"".join(_img(p) for p in plots["grid"])}
+{"<p>(grid shows the first passes only; the table has all)</p>" if len(a.passes) > GRID_ROWS * MAX_GRID_PAGES else ""}
+<h2>Enlarged pass (Fig. 7.10, 7.11 style)</h2>{"".join(_img(p) for p in plots["enlarged"])}
+<h2>Summary per pass (thesis mode; all modes in summary.json)</h2>
+<table><tr>{"".join(f"<th>{html.escape(h)}</th>" for h in head)}</tr>{"".join(rows)}</table>
+<h2>Inputs and settings</h2><table>{settings}</table>
+<h2>Notes</h2><ul>{"".join(f"<li>{html.escape(n)}</li>" for n in a.notes) or "<li>none</li>"}</ul>
+<p>Bands: sensor 1σ from the measured SNR (link-budget 1σ at the pass's range beside it);
+GPS band = drift rate x pass duration x |d angle / d position| (worst direction);
+outer lines a further expected attitude accuracy (x-z: pitch {a.expected_deg[0]} deg, y-z: roll {a.expected_deg[1]} deg;
+the grid uses {min(a.expected_deg)} deg for both as Fig. 7.9 does).
+Bound per sample |d| + σ + G (d = e + n + g), maximum over the pass and the flight.</p>
+</body></html>"""
+    p = out / "report.html"
+    atomic_write(p, body)
+    return p
+
+
+def write_json(summary: dict[str, Any], out: Path) -> Path:
+    p = out / "summary.json"
+    atomic_write(p, json.dumps(summary, indent=1, default=_json_default))
+    return p
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o))
+
+
+def text_summary(a: Analysis, paths: dict[str, Any]) -> str:
+    sm = a.summary()
+    al = a.alignment
+    lines = [
+        f"attitude: {a.attitude_source}   position: {a.position_source}",
+        f"time alignment: {al.method}  offset {al.offset_s:.4f} s +/- {al.offset_sigma_s * 1e3:.2f} ms  "
+        f"drift {al.drift_ppm:.2f} +/- {al.drift_sigma_ppm:.2f} ppm",
+        f"measurements: {a.n_valid} valid of {a.n_measurements}, {len(a.passes)} passes",
+        "pass   t0[s]  dur[s]    n  range[m]  RMS dx  RMS dy  bound raw/thesis/est [deg]",
+    ]
+    show = a.passes if len(a.passes) <= 12 else a.passes[:12]
+    for p in show:
+        st = p.stats["thesis"]
+        lines.append(
+            f"{p.index:4d} {p.t0:7.1f} {p.duration_s:6.1f} {p.n:5d} {p.min_range_m:8.1f}  {st['x'].rms_deg:6.3f}  {st['y'].rms_deg:6.3f}  "
+            + "/".join(f"{p.bound_deg[m]:.2f}" for m in MODES)
+        )
+    if len(a.passes) > len(show):
+        lines.append(f"... {len(a.passes) - len(show)} more passes in summary.json")
+    b = a.bound_deg
+    lines += [
+        f"attitude error bound: {b['thesis']:.2f} deg (thesis: drift removed, fixed band), "
+        f"{b['estimated']:.2f} deg (fitted drift uncertainty), {b['raw']:.2f} deg (no drift estimate)",
+        f"biases: roll {sm['roll_bias_deg']:+.3f} +/- {sm['roll_bias_sigma_deg']:.3f} deg, "
+        f"pitch {sm['pitch_bias_deg']:+.3f} +/- {sm['pitch_bias_sigma_deg']:.3f} deg",
+    ]
+    lines += [f"note: {n}" for n in a.notes]
+    lines += [f"{k}: {v}" for k, v in paths.items()]
+    return "\n".join(lines)

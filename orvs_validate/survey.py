@@ -1,0 +1,233 @@
+"""The survey/config file of a validation flight (TOML).
+
+Example (every key but the beacon position has a default)::
+
+    [beacon]
+    lat_deg = 40.0100000      # WGS84
+    lon_deg = -105.2400000
+    height_m = 1650.0         # same datum as the log's altitude (MSL for MAVLink/ArduPilot)
+    model = "A"               # a beacon of hardware/frontend.toml [beacons.*]
+    # power_w = 5.0           # override the model
+    # beam_full_width_deg = 18.0
+
+    [mounting]
+    rpy_deg = [0.0, 0.0, 0.0]        # R_BS (sensor to body), ZYX Euler
+    lever_arm_m = [0.0, 0.0, 0.0]    # sensor aperture in body FRD
+    gps_antenna_m = [0.0, 0.0, 0.0]  # GPS antenna in body FRD
+
+    [expected]                 # expected attitude accuracy (thesis 7.3), 1-sigma
+    roll_deg = 0.35
+    pitch_deg = 0.55
+    yaw_deg = 0.58
+
+    [gps]
+    drift_rate_mps = 0.4       # thesis 7.4 (LEA-6H while stationary)
+    latency_s = 0.1
+    offset_sigma_m = 5.0       # prior on the per-pass position offset (RTK: ~0.05)
+
+    [time]                     # sensor clock -> autopilot clock, if known
+    # sensor_offset_s = 1.37   # t_autopilot = offset + (1 + drift_ppm 1e-6) t_sensor
+    # sensor_drift_ppm = 50.0
+
+    [passes]
+    min_samples = 10
+    max_gap_s = 0.5
+    fov_half_deg = 12.0        # the housing's field of view (6.2.1)
+
+A missing required key, an unknown (mistyped) key or a wrong type is one
+OrvsError naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from orvs.errors import OrvsError
+
+# section -> key -> (type, default or REQUIRED)
+REQUIRED = object()
+SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], object]]] = {
+    "beacon": {
+        "lat_deg": ((int, float), REQUIRED),
+        "lon_deg": ((int, float), REQUIRED),
+        "height_m": ((int, float), REQUIRED),
+        "model": (str, "A"),
+        "power_w": ((int, float), None),
+        "beam_full_width_deg": ((int, float), None),
+    },
+    "mounting": {
+        "rpy_deg": (list, [0.0, 0.0, 0.0]),
+        "lever_arm_m": (list, [0.0, 0.0, 0.0]),
+        "gps_antenna_m": (list, [0.0, 0.0, 0.0]),
+    },
+    "expected": {
+        "roll_deg": ((int, float), 0.35),
+        "pitch_deg": ((int, float), 0.55),
+        "yaw_deg": ((int, float), 0.58),
+    },
+    "gps": {
+        "drift_rate_mps": ((int, float), 0.4),
+        "latency_s": ((int, float), 0.1),
+        "offset_sigma_m": ((int, float), 5.0),
+    },
+    "time": {
+        "sensor_offset_s": ((int, float), None),
+        "sensor_drift_ppm": ((int, float), 0.0),
+    },
+    "passes": {
+        "min_samples": (int, 10),
+        "max_gap_s": ((int, float), 0.5),
+        "fov_half_deg": ((int, float), 12.0),
+    },
+}
+
+
+@dataclass
+class Survey:
+    path: Path
+    beacon_lat_deg: float
+    beacon_lon_deg: float
+    beacon_height_m: float
+    beacon_model: str
+    beacon_power_w: float | None  # override of the model's (frontend.toml [beacons.*])
+    beacon_beam_deg: float | None
+    r_bs: np.ndarray  # (3, 3) sensor -> body
+    mounting_rpy_deg: tuple[float, float, float]
+    lever_arm_m: np.ndarray
+    gps_antenna_m: np.ndarray
+    expected_roll_deg: float
+    expected_pitch_deg: float
+    expected_yaw_deg: float
+    gps_drift_rate_mps: float
+    gps_latency_s: float
+    gps_offset_sigma_m: float
+    sensor_offset_s: float | None
+    sensor_drift_ppm: float
+    min_samples: int
+    max_gap_s: float
+    fov_half_deg: float
+    raw: dict[str, dict[str, object]] = field(default_factory=dict)
+
+    def settings(self) -> dict[str, object]:
+        """Every value used, for the report's inputs-and-settings table."""
+        out: dict[str, object] = {}
+        for sec, keys in SCHEMA.items():
+            for k in keys:
+                out[f"{sec}.{k}"] = self.raw.get(sec, {}).get(k)
+        return out
+
+
+def _vec3(v: object, path: Path, key: str) -> np.ndarray:
+    if not (isinstance(v, list) and len(v) == 3 and all(isinstance(x, int | float) for x in v)):
+        raise OrvsError(f"{path}: {key}: expected a list of 3 numbers, got {v!r}")
+    return np.asarray(v, float)
+
+
+def load_survey(path: str | Path) -> Survey:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise OrvsError(f"{path}: survey file not found") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise OrvsError(f"{path}: not valid TOML ({exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise OrvsError(f"{path}: not a text file") from exc
+    vals: dict[str, dict[str, object]] = {}
+    for sec in data:
+        if sec not in SCHEMA:
+            near = difflib.get_close_matches(sec, SCHEMA, n=1)
+            hint = f" (did you mean [{near[0]}]?)" if near else ""
+            raise OrvsError(
+                f"{path}: unknown section [{sec}]{hint}; expected one of {', '.join(SCHEMA)}"
+            )
+        if not isinstance(data[sec], dict):
+            raise OrvsError(f"{path}: {sec}: expected a [{sec}] table")
+    for sec, keys in SCHEMA.items():
+        given = data.get(sec, {})
+        for k in given:
+            if k not in keys:
+                near = difflib.get_close_matches(k, keys, n=1)
+                hint = f" (did you mean {sec}.{near[0]}?)" if near else ""
+                raise OrvsError(f"{path}: unknown key {sec}.{k}{hint}")
+        vals[sec] = {}
+        for k, (ty, default) in keys.items():
+            if k in given:
+                v = given[k]
+                if isinstance(v, bool) or not isinstance(v, ty):
+                    want = ty.__name__ if isinstance(ty, type) else "a number"
+                    raise OrvsError(f"{path}: {sec}.{k}: expected {want}, got {v!r}")
+            elif default is REQUIRED:
+                raise OrvsError(f"{path}: missing required key {sec}.{k}")
+            else:
+                v = default
+            vals[sec][k] = v
+    b = vals["beacon"]
+    model = str(b["model"])
+    if not (-90 <= float(b["lat_deg"]) <= 90 and -180 <= float(b["lon_deg"]) <= 360):
+        raise OrvsError(
+            f"{path}: beacon.lat_deg/lon_deg out of range: {b['lat_deg']}, {b['lon_deg']}"
+        )
+    m = vals["mounting"]
+    rpy = _vec3(m["rpy_deg"], path, "mounting.rpy_deg")
+    from orvs.geometry import rotation_from_rpy_deg
+
+    g, e, ps, tm = vals["gps"], vals["expected"], vals["passes"], vals["time"]
+    for sec, k in (("gps", "drift_rate_mps"), ("gps", "latency_s"), ("gps", "offset_sigma_m")):
+        if float(vals[sec][k]) < 0:
+            raise OrvsError(f"{path}: {sec}.{k}: expected >= 0, got {vals[sec][k]}")
+    return Survey(
+        path=path,
+        beacon_lat_deg=float(b["lat_deg"]),
+        beacon_lon_deg=float(b["lon_deg"]),
+        beacon_height_m=float(b["height_m"]),
+        beacon_model=model,
+        beacon_power_w=None if b["power_w"] is None else float(b["power_w"]),
+        beacon_beam_deg=None
+        if b["beam_full_width_deg"] is None
+        else float(b["beam_full_width_deg"]),
+        r_bs=rotation_from_rpy_deg(*rpy),
+        mounting_rpy_deg=(float(rpy[0]), float(rpy[1]), float(rpy[2])),
+        lever_arm_m=_vec3(m["lever_arm_m"], path, "mounting.lever_arm_m"),
+        gps_antenna_m=_vec3(m["gps_antenna_m"], path, "mounting.gps_antenna_m"),
+        expected_roll_deg=float(e["roll_deg"]),
+        expected_pitch_deg=float(e["pitch_deg"]),
+        expected_yaw_deg=float(e["yaw_deg"]),
+        gps_drift_rate_mps=float(g["drift_rate_mps"]),
+        gps_latency_s=float(g["latency_s"]),
+        gps_offset_sigma_m=max(float(g["offset_sigma_m"]), 1e-4),
+        sensor_offset_s=None if tm["sensor_offset_s"] is None else float(tm["sensor_offset_s"]),
+        sensor_drift_ppm=float(tm["sensor_drift_ppm"]),
+        min_samples=int(ps["min_samples"]),
+        max_gap_s=float(ps["max_gap_s"]),
+        fov_half_deg=float(ps["fov_half_deg"]),
+        raw=vals,
+    )
+
+
+def survey_toml(
+    lat_deg: float,
+    lon_deg: float,
+    height_m: float,
+    *,
+    model: str = "A",
+    drift_rate_mps: float = 0.4,
+    latency_s: float = 0.1,
+    offset_sigma_m: float = 5.0,
+    expected_roll_deg: float = 0.35,
+    expected_pitch_deg: float = 0.55,
+) -> str:
+    """A survey file's text (used by the synthetic flights)."""
+    return (
+        "# survey of a validation flight (see orvs_validate/survey.py)\n"
+        f"[beacon]\nlat_deg = {lat_deg:.9f}\nlon_deg = {lon_deg:.9f}\nheight_m = {height_m:.3f}\n"
+        f'model = "{model}"\n\n'
+        "[mounting]\nrpy_deg = [0.0, 0.0, 0.0]\nlever_arm_m = [0.0, 0.0, 0.0]\ngps_antenna_m = [0.0, 0.0, 0.0]\n\n"
+        f"[expected]\nroll_deg = {expected_roll_deg}\npitch_deg = {expected_pitch_deg}\nyaw_deg = 0.58\n\n"
+        f"[gps]\ndrift_rate_mps = {drift_rate_mps}\nlatency_s = {latency_s}\noffset_sigma_m = {offset_sigma_m}\n"
+    )

@@ -1,0 +1,109 @@
+"""orvs_host: the MAVLink stream for a window stream, decoded with pymavlink and
+our generated dialect."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from orvs import protocol
+
+
+def test_one_measurement_per_frame_with_frame_times(run, synth) -> None:
+    fr = synth(50)
+    r = run(synth.stream(fr))
+    assert r.rc == 0, r.stderr
+    meas = r.of(protocol.MEASUREMENT)
+    assert len(meas) == 50
+    assert [m.seq for m in meas] == list(range(50))
+    # the measurement's time is inside its frame (the centre of its samples), not a clock
+    for f, m in zip(fr, meas, strict=True):
+        assert f.t0_us <= m.time_usec <= f.t0_us + int(f.t_ns[-1]) // 1000 + 1
+    assert all(m.plan == 1 and m.windows == 1 and m.n_samples > 0 for m in meas)
+    st = r.status
+    assert (st.frames, st.measurements, st.bad_frames, st.bad_mavlink) == (50, 50, 0, 0)
+    assert st.fw_version == 0x000100
+    assert abs(st.frame_rate_hz - 500.0) < 1.0
+
+
+def test_heartbeat_each_second_of_frame_time(run, synth) -> None:
+    r = run(synth.stream(synth(1500)))  # 3 s of frames at 500 Hz
+    hb = r.of(protocol.HEARTBEAT)
+    assert len(hb) == 3
+    mav = protocol.mavlink()
+    for m in hb:
+        assert m.get_srcSystem() == protocol.SENSOR_SYSID
+        assert m.get_srcComponent() == protocol.SENSOR_COMPID
+        assert m.type == mav.MAV_TYPE_GENERIC and m.autopilot == mav.MAV_AUTOPILOT_INVALID
+        assert m.mavlink_version == 3
+    # one ORVS_STATUS with each heartbeat, plus the final report
+    assert len(r.of(protocol.STATUS)) == 4
+
+
+def test_output_is_deterministic_and_independent_of_read_sizes(run, synth) -> None:
+    """Same windows -> the same bytes, from a file or a pipe (any split): times come
+    from the frames, so the host and an emulated MCU can be compared byte for byte."""
+    data = synth.stream(synth(200, seed=3))
+    a = run(data)
+    b = run(data, stdin=True)
+    assert a.out == b.out and len(a.out) > 0
+
+
+def test_landing_target_mirrors_valid_measurements(run, synth) -> None:
+    r = run(synth.stream(synth(100)))
+    meas = {m.time_usec: m for m in r.of(protocol.MEASUREMENT)}
+    lt = r.of(protocol.LANDING_TARGET)
+    mav = protocol.mavlink()
+    valid = [m for m in meas.values() if m.status & INVALID == 0]
+    assert len(valid) > 50 and len(lt) == len(valid)
+    for t in lt:
+        m = meas[t.time_usec]
+        assert t.frame == mav.MAV_FRAME_BODY_FRD
+        assert t.position_valid == 0
+        assert t.type == mav.LANDING_TARGET_TYPE_LIGHT_BEACON
+        # radians, the same numbers as the ORVS measurement (not tan)
+        assert t.angle_x == m.angle_x and t.angle_y == m.angle_y
+    off = run(synth.stream(synth(100)), args=["--param", "ORVS_LT_EN=0"])
+    assert len(off.of(protocol.MEASUREMENT)) == 100 and off.of(protocol.LANDING_TARGET) == []
+
+
+def test_no_landing_target_without_signal(run, synth) -> None:
+    dark = synth(20)
+    for f in dark:
+        f.value[:] = 32768  # no modulation: NO_SIGNAL on both axes
+    r = run(synth.stream(dark))
+    meas = r.of(protocol.MEASUREMENT)
+    assert len(meas) == 20 and all(m.status & (4 | 8) == (4 | 8) for m in meas)
+    assert r.of(protocol.LANDING_TARGET) == []
+
+
+# ORVS_ST_INVALID_MASK (status.h): SAT_X|SAT_Y|NO_SIGNAL_X|NO_SIGNAL_Y|OUT_OF_RANGE|OVERRUN|BAD_INPUT
+INVALID = 1 | 2 | 4 | 8 | 16 | 128 | 256
+
+
+def test_out_rate_decimates_on_frame_time(run, synth) -> None:
+    r = run(synth.stream(synth(500)), args=["--param", "ORVS_OUT_RATE=100"])
+    meas = r.of(protocol.MEASUREMENT)
+    assert len(meas) == 100  # 1 s of 500 Hz frames at 100 Hz
+    dt = np.diff([m.time_usec for m in meas])
+    assert np.all(dt == 10_000)
+
+
+def test_raw_samples_reproduce_the_frame(run, synth) -> None:
+    fr = synth(3)
+    r = run(synth.stream(fr), args=["--param", "ORVS_RAW_EN=1"])
+    raw = r.of(protocol.RAW_SAMPLES)
+    for f in fr:
+        chunks = [c for c in raw if c.frame_seq == f.seq]
+        assert chunks and all(c.total == f.n and c.time_usec == f.t0_us for c in chunks)
+        v = np.concatenate([c.values[: c.count] for c in chunks])
+        ch = np.concatenate([c.channels[: c.count] for c in chunks])
+        t = np.concatenate([c.first_t_ns + c.period_ns * np.arange(c.count) for c in chunks])
+        np.testing.assert_array_equal(v, f.value)
+        np.testing.assert_array_equal(ch, f.channel)
+        np.testing.assert_array_equal(t, f.t_ns)
+
+
+def test_averaging_parameter(run, synth) -> None:
+    r = run(synth.stream(synth(40)), args=["--param", "ORVS_AVG=4"])
+    meas = r.of(protocol.MEASUREMENT)
+    assert len(meas) == 10 and all(m.windows == 4 for m in meas)

@@ -181,3 +181,28 @@ def planar_stage_position(
         distance_m * np.tan(np.asarray(angle_x, float)),
         distance_m * np.tan(np.asarray(angle_y, float)),
     )
+
+
+def pan_tilt_from_angles(
+    angle_x: npt.ArrayLike, angle_y: npt.ArrayLike
+) -> tuple[ArrayF, ArrayF]:
+    """Pan-tilt stage angles (rad) that put a beacon on the stage's boresight at
+    sensor angles (rad).
+
+    The stage pans about the sensor's y axis, then tilts about the panned x axis,
+    so the boresight is u = (sin p cos t, sin t, cos p cos t) in S: pan = angle_x
+    and tilt = atan(tan(angle_y) cos(angle_x)).
+    """
+    ax = np.asarray(angle_x, float)
+    ay = np.asarray(angle_y, float)
+    return ax.copy(), np.arctan(np.tan(ay) * np.cos(ax))
+
+
+def vector_from_pan_tilt(pan: npt.ArrayLike, tilt: npt.ArrayLike) -> ArrayF:
+    """Unit boresight vector(s) in S of a pan-tilt stage at (pan, tilt) rad
+    (see :func:`pan_tilt_from_angles`)."""
+    p = np.asarray(pan, float)
+    t = np.asarray(tilt, float)
+    return np.stack(
+        np.broadcast_arrays(np.sin(p) * np.cos(t), np.sin(t), np.cos(p) * np.cos(t)), axis=-1
+    )

@@ -30,8 +30,7 @@ ALARMS: dict[int, str] = {
     "Alarm may be unlocked.",
     3: "Reset while in motion. Grbl cannot guarantee position. Lost steps are likely. "
     "Re-homing is highly recommended.",
-    4: "Probe fail. The probe is not in the expected initial state before starting probe "
-    "cycle.",
+    4: "Probe fail. The probe is not in the expected initial state before starting probe cycle.",
     5: "Probe fail. Probe did not contact the workpiece within the programmed travel.",
     6: "Homing fail. Reset during active homing cycle.",
     7: "Homing fail. Safety door was opened during active homing cycle.",
@@ -84,17 +83,13 @@ ERRORS: dict[int, str] = {
 class GrblAlarm(OrvsError):
     def __init__(self, code: int, where: str = "") -> None:
         self.code = code
-        super().__init__(
-            f"{where}GRBL ALARM:{code}: {ALARMS.get(code, 'unknown alarm')}"
-        )
+        super().__init__(f"{where}GRBL ALARM:{code}: {ALARMS.get(code, 'unknown alarm')}")
 
 
 class GrblErrorReply(OrvsError):
     def __init__(self, code: int, line: str) -> None:
         self.code = code
-        super().__init__(
-            f"GRBL error:{code} on {line!r}: {ERRORS.get(code, 'unknown error')}"
-        )
+        super().__init__(f"GRBL error:{code} on {line!r}: {ERRORS.get(code, 'unknown error')}")
 
 
 class LinkLost(OrvsError):
@@ -256,7 +251,9 @@ class GrblDriver:
             line = self._readline()
             if line is None:
                 if time.monotonic() > deadline:
-                    raise LinkLost(f"{self.port}: no answer from GRBL for {timeout_s:.1f} s ({what})")
+                    raise LinkLost(
+                        f"{self.port}: no answer from GRBL for {timeout_s:.1f} s ({what})"
+                    )
                 continue
             reply = self._handle(line)
             if reply is not None and self._pending:
@@ -274,8 +271,11 @@ class GrblDriver:
         n = len(line) + 1
         if n > RX_BUFFER:
             raise OrvsError(f"G-code line longer than GRBL's buffer: {line!r}")
-        self._pump(lambda: sum(k for _, k in self._pending) + n <= RX_BUFFER,
-                   self.reply_timeout_s, f"buffer room for {line!r}")
+        self._pump(
+            lambda: sum(k for _, k in self._pending) + n <= RX_BUFFER,
+            self.reply_timeout_s,
+            f"buffer room for {line!r}",
+        )
         self._write(line.encode("ascii") + b"\n")
         self._pending.append((line, n))
 
@@ -303,8 +303,11 @@ class GrblDriver:
     def soft_reset(self) -> None:
         self._write(b"\x18")
         self._pending.clear()
-        self._pump(lambda: any(m.startswith("Grbl ") for m in self.messages[-3:]),
-                   self.reply_timeout_s, "banner after reset")
+        self._pump(
+            lambda: any(m.startswith("Grbl ") for m in self.messages[-3:]),
+            self.reply_timeout_s,
+            "banner after reset",
+        )
 
     def feed_hold(self) -> None:
         self._write(b"!")
@@ -323,7 +326,10 @@ class GrblDriver:
         self.command(f"G53 G1 X{x_mm:.3f} Y{y_mm:.3f} F{feed_mm_min:.0f}")
 
     def wait_idle(
-        self, target: tuple[float, float] | None, poll_s: float, max_s: float,
+        self,
+        target: tuple[float, float] | None,
+        poll_s: float,
+        max_s: float,
         tol_mm: float = 0.01,
     ) -> Status:
         """Poll ``?`` every ``poll_s`` (of ``wait``'s time) until Idle at ``target``.
@@ -344,7 +350,9 @@ class GrblDriver:
             if st.state == "Idle" and not at:
                 raise OrvsError(
                     f"CNC idle at X{st.mpos[0]:.3f} Y{st.mpos[1]:.3f}, not at the target "
-                    f"X{target[0]:.3f} Y{target[1]:.3f}" if target else "CNC idle"
+                    f"X{target[0]:.3f} Y{target[1]:.3f}"
+                    if target
+                    else "CNC idle"
                 )
             if last is not None and st.mpos == last and st.state == "Run":
                 still += poll_s

@@ -59,7 +59,11 @@ class Profile:
 
 
 def make_profile(
-    start: ArrayF, block: Block, t0: float, max_rate_mm_min: ArrayF, accel_mm_s2: ArrayF,
+    start: ArrayF,
+    block: Block,
+    t0: float,
+    max_rate_mm_min: ArrayF,
+    accel_mm_s2: ArrayF,
     v0: float = 0.0,
 ) -> Profile:
     """Trapezoid from speed v0 to rest over the block, feed and acceleration
@@ -84,8 +88,9 @@ def make_profile(
     ta = (v - v0) / a
     tc = max(length - d_acc - d_dec, 0.0) / v
     td = v / a
-    return Profile(start, unit, length, v0, v, a, t0, t0 + ta, t0 + ta + tc, t0 + ta + tc + td,
-                   block)
+    return Profile(
+        start, unit, length, v0, v, a, t0, t0 + ta, t0 + ta + tc, t0 + ta + tc + td, block
+    )
 
 
 class Motion:

@@ -48,8 +48,12 @@ INDIRECT = {
     "*": ["port_write", "orvs_flash_table_store"],
 }
 FAULT_HANDLERS = {
-    "HardFault_Handler", "MemManage_Handler", "BusFault_Handler", "UsageFault_Handler",
-    "Default_Handler", "NMI_Handler",
+    "HardFault_Handler",
+    "MemManage_Handler",
+    "BusFault_Handler",
+    "UsageFault_Handler",
+    "Default_Handler",
+    "NMI_Handler",
 }
 EXC_FRAME_FPU = 104  # 8 core words + 18 FP words (S0-S15, FPSCR, reserved) = 26 x 4
 FLASH_SECTIONS = (".isr_vector", ".text", ".ARM.exidx", ".data")
@@ -116,7 +120,7 @@ def disassemble(elf: Path, tool: str) -> dict[str, list[tuple[str, str]]]:
 def prologue_frame(insns: list[tuple[str, str]]) -> int:
     total = 0
     for op, args in insns[:8]:
-        if op.startswith("push") or op.startswith("stmdb") and "sp!" in args:
+        if op.startswith("push") or (op.startswith("stmdb") and "sp!" in args):
             total += 4 * len(re.findall(r"r\d+|lr|ip|fp", args.split("{", 1)[-1]))
         elif op.startswith("vpush"):
             regs = args.strip("{} ").split(",")
@@ -134,31 +138,38 @@ def prologue_frame(insns: list[tuple[str, str]]) -> int:
     return total
 
 
-def call_graph(funcs: dict[str, list[tuple[str, str]]]) -> tuple[dict[str, set[str]], dict[str, int]]:
+def call_graph(
+    funcs: dict[str, list[tuple[str, str]]],
+) -> tuple[dict[str, set[str]], dict[str, int]]:
     edges: dict[str, set[str]] = defaultdict(set)
     indirect: dict[str, int] = defaultdict(int)
     for name, insns in funcs.items():
         for op, args in insns:
             base = op.split(".")[0]
-            if base in ("bl", "b", "blx") or re.fullmatch(r"b(eq|ne|cs|cc|mi|pl|hi|ls|ge|lt|gt|le)?", base):
+            if base in ("bl", "b", "blx") or re.fullmatch(
+                r"b(eq|ne|cs|cc|mi|pl|hi|ls|ge|lt|gt|le)?", base
+            ):
                 m = re.search(r"<([^>+]+)>", args)
                 if m and m.group(1) != name and m.group(1) in funcs:
                     edges[name].add(m.group(1))
                 elif base == "blx" and re.fullmatch(r"r\d+|ip|lr", args.strip()):
                     indirect[name] += 1
             elif base == "bx" and args.strip() not in ("lr",):
-                indirect[name] += 1   # tail call through a register
+                indirect[name] += 1  # tail call through a register
     return edges, indirect
 
 
 def worst_chain(
-    root: str, edges: dict[str, set[str]], frame: dict[str, int], memo: dict[str, tuple[int, list[str]]],
+    root: str,
+    edges: dict[str, set[str]],
+    frame: dict[str, int],
+    memo: dict[str, tuple[int, list[str]]],
     stack: list[str],
 ) -> tuple[int, list[str]]:
     if root in memo:
         return memo[root]
     if root in stack:
-        raise ValueError("recursion: " + " -> ".join(stack[stack.index(root):] + [root]))
+        raise ValueError("recursion: " + " -> ".join([*stack[stack.index(root) :], root]))
     stack.append(root)
     best, best_path = 0, []
     for callee in sorted(edges.get(root, ())):
@@ -166,7 +177,7 @@ def worst_chain(
         if d > best:
             best, best_path = d, p
     stack.pop()
-    memo[root] = (frame.get(root, 0) + best, [root] + best_path)
+    memo[root] = (frame.get(root, 0) + best, [root, *best_path])
     return memo[root]
 
 
@@ -198,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         # Every register call may reach any of its known targets: conservative.
         targets = INDIRECT.get(site, INDIRECT["*"])
         for t in targets:
-            if t not in funcs and t in su:   # RAM function (.ramfunc, not disassembled): leaf
+            if t not in funcs and t in su:  # RAM function (.ramfunc, not disassembled): leaf
                 funcs[t] = []
                 frame[t] = su[t]
         missing = [t for t in targets if t not in funcs]
@@ -233,8 +244,13 @@ def main(argv: list[str] | None = None) -> int:
     ]
     stack_lines = [
         f"stack report: {a.elf.name} (method: objdump call graph + -fstack-usage frames; see budget.py)",
-        f"  main chain     {main_depth:>6} B  " + " -> ".join(f"{f}({frame.get(f, 0)})" for f in main_path),
-        *(f"  isr {h:<26} {d:>5} B + {EXC_FRAME_FPU} exc frame  " + " -> ".join(p) for h, d, p in isr if d),
+        f"  main chain     {main_depth:>6} B  "
+        + " -> ".join(f"{f}({frame.get(f, 0)})" for f in main_path),
+        *(
+            f"  isr {h:<26} {d:>5} B + {EXC_FRAME_FPU} exc frame  " + " -> ".join(p)
+            for h, d, p in isr
+            if d
+        ),
         f"  interrupts: all nested once + worst fault handler (upper bound) {isr_total} B",
         f"  worst case     {worst:>6} B   budget {a.stack_bytes} B   reserved {stack_reserved} B",
         *(f"  note: {n}" for n in notes),

@@ -79,13 +79,13 @@ int orvs_flash_table_write(const uint8_t *buf, uint32_t len)
 
     uint32_t primask;
     __asm volatile("mrs %0, primask\n cpsid i" : "=r"(primask)::"memory");
-    volatile uint32_t *dst = (volatile uint32_t *)(uintptr_t)ORVS_TABLE_SECTOR_BASE;
+    volatile uint32_t *dst = (volatile uint32_t *)(uintptr_t)ORVS_TABLE_SECTOR_ADDR;
     int rc = ram_erase_program(buf, len, dst);
     F(FLASH_CR_OFF) = ORVS_MSK(FLASH_CR_LOCK);
     __asm volatile("msr primask, %0" ::"r"(primask) : "memory");
     if (rc != ORVS_FT_OK) return rc;
 
-    const volatile uint8_t *rd = (const volatile uint8_t *)(uintptr_t)ORVS_TABLE_SECTOR_BASE;
+    const volatile uint8_t *rd = (const volatile uint8_t *)(uintptr_t)ORVS_TABLE_SECTOR_ADDR;
     for (uint32_t i = 0; i < len; i++) {
         if (rd[i] != buf[i]) return ORVS_FT_E_VERIFY;
     }

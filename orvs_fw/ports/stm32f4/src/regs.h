@@ -223,7 +223,6 @@
 #define NVIC_IPR0_OFF 0x400u
 
 /* Interrupt numbers (vector = 16 + n). */
-#define ORVS_IRQ_EXTI0 6
 #define ORVS_IRQ_DMA1_Stream6 17
 #define ORVS_IRQ_TIM2 28
 #define ORVS_IRQ_USART2 38
@@ -276,9 +275,9 @@
 #define DCB_DEMCR_TRCENA 24, 1
 
 /* ---------------------------------------------------------------- memory map (RM0090 2.3, 3.3) */
-#define ORVS_FLASH_MEM_BASE 0x08000000u
+#define ORVS_FLASH_MEM_ADDR 0x08000000u
 #define ORVS_TABLE_SECTOR 11u
-#define ORVS_TABLE_SECTOR_BASE 0x080E0000u
+#define ORVS_TABLE_SECTOR_ADDR 0x080E0000u
 #define ORVS_TABLE_SECTOR_SIZE 0x20000u
 
 #endif

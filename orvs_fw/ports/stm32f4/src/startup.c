@@ -20,7 +20,6 @@ void SVC_Handler(void) __attribute__((weak, alias("Default_Handler")));
 void DebugMon_Handler(void) __attribute__((weak, alias("Default_Handler")));
 void PendSV_Handler(void) __attribute__((weak, alias("Default_Handler")));
 void SysTick_Handler(void) __attribute__((weak, alias("Default_Handler")));
-void EXTI0_IRQHandler(void) __attribute__((weak, alias("Default_Handler")));
 void DMA1_Stream6_IRQHandler(void) __attribute__((weak, alias("Default_Handler")));
 void TIM2_IRQHandler(void) __attribute__((weak, alias("Default_Handler")));
 void USART2_IRQHandler(void) __attribute__((weak, alias("Default_Handler")));
@@ -48,7 +47,6 @@ const orvs_vector_t orvs_vectors[16 + ORVS_NUM_IRQ] = {
     [12] = DebugMon_Handler,
     [14] = PendSV_Handler,
     [15] = SysTick_Handler,
-    IRQV(ORVS_IRQ_EXTI0) = EXTI0_IRQHandler,
     IRQV(ORVS_IRQ_DMA1_Stream6) = DMA1_Stream6_IRQHandler,
     IRQV(ORVS_IRQ_TIM2) = TIM2_IRQHandler,
     IRQV(ORVS_IRQ_USART2) = USART2_IRQHandler,

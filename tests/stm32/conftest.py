@@ -1,0 +1,190 @@
+"""Fixtures for the STM32F4 port's tests: the vendor SVD (fetched once, cached
+under build/) and a parser for the port's register header (regs.h). The SVD is
+test data only: nothing in the firmware is generated from it, so checking
+against it is independent. Helper functions are reached through the `stm32`
+fixture (test modules cannot import a conftest under --import-mode=importlib)."""
+
+from __future__ import annotations
+
+import fcntl
+import re
+import subprocess
+import sys
+import tarfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+SVD_PKG = "cmsis-svd==0.4"
+SVD_MEMBER = "cmsis_svd/data/STMicro/STM32F40x.svd"
+
+
+def fetch_svd(repo: Path) -> Path:
+    """build/stm32-svd/STM32F40x.svd, downloading the cmsis-svd sdist on first use.
+    A lock keeps parallel test workers from fetching twice."""
+    cache = repo / "build" / "stm32-svd"
+    cache.mkdir(parents=True, exist_ok=True)
+    out = cache / "STM32F40x.svd"
+    with open(cache / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if out.is_file():
+            return out
+        sdists = list(cache.glob("cmsis-svd-0.4.tar.gz"))
+        if not sdists:
+            cmd = [sys.executable, "-m", "pip", "download", "--no-deps", "--no-binary", ":all:",
+                   SVD_PKG, "-d", str(cache)]  # fmt: skip
+            subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+            sdists = list(cache.glob("cmsis-svd-0.4.tar.gz"))
+        with tarfile.open(sdists[0]) as tf:
+            member = next(m for m in tf.getmembers() if m.name.endswith(SVD_MEMBER))
+            data = tf.extractfile(member)
+            assert data is not None
+            tmp = out.with_suffix(".tmp")
+            tmp.write_bytes(data.read())
+            tmp.replace(out)
+    return out
+
+
+@dataclass
+class Svd:
+    """Peripherals by name: base, registers {name: offset}, fields {reg: {field: (pos, width)}}."""
+
+    base: dict[str, int] = field(default_factory=dict)
+    regs: dict[str, dict[str, int]] = field(default_factory=dict)
+    fields: dict[str, dict[str, dict[str, tuple[int, int]]]] = field(default_factory=dict)
+    irq: dict[str, int] = field(default_factory=dict)
+
+
+def load_svd(path: Path) -> Svd:
+    root = ET.parse(path).getroot()
+    svd = Svd()
+    derived: dict[str, str] = {}
+    for p in root.iter("peripheral"):
+        name = p.findtext("name", "")
+        svd.base[name] = int(p.findtext("baseAddress", "0"), 0)
+        if p.get("derivedFrom"):
+            derived[name] = p.get("derivedFrom", "")
+        regs: dict[str, int] = {}
+        flds: dict[str, dict[str, tuple[int, int]]] = {}
+        for r in p.iter("register"):
+            rn = r.findtext("name", "")
+            regs[rn] = int(r.findtext("addressOffset", "0"), 0)
+            flds[rn] = {
+                f.findtext("name", ""): (
+                    int(f.findtext("bitOffset", "0")),
+                    int(f.findtext("bitWidth", "0")),
+                )
+                for f in r.iter("field")
+            }
+        svd.regs[name] = regs
+        svd.fields[name] = flds
+        for i in p.iter("interrupt"):
+            svd.irq[i.findtext("name", "")] = int(i.findtext("value", "-1"))
+    for name, src in derived.items():  # derivedFrom: same registers as the source
+        if not svd.regs[name]:
+            svd.regs[name] = svd.regs[src]
+            svd.fields[name] = svd.fields[src]
+    return svd
+
+
+@dataclass
+class Header:
+    """What regs.h defines, by kind."""
+
+    svd_layout: dict[str, str] = field(default_factory=dict)  # layout -> SVD peripheral
+    arm_layout: set[str] = field(default_factory=set)
+    base: dict[str, int] = field(default_factory=dict)
+    offset: dict[str, int] = field(default_factory=dict)  # LAYOUT_REG -> offset
+    fields: dict[str, tuple[int, int]] = field(default_factory=dict)  # LAYOUT_REG_FIELD
+    irq: dict[str, int] = field(default_factory=dict)
+    other: dict[str, str] = field(default_factory=dict)  # every other #define
+
+
+DEFINE_RE = re.compile(r"^#define\s+(\w+)(\([^)]*\))?\s*(.*?)\s*(?:/\*.*)?$")
+
+
+def _num(s: str) -> int:
+    return int(s.rstrip("uU"), 0)
+
+
+def parse_header(path: Path) -> Header:
+    h = Header()
+    for line in path.read_text().splitlines():
+        m = DEFINE_RE.match(line.strip())
+        if not m:
+            continue
+        name, params, value = m.group(1), m.group(2), m.group(3)
+        if params:
+            h.other[name] = value
+        elif name.startswith("ORVS_SVD_"):
+            h.svd_layout[name[len("ORVS_SVD_") :]] = value.strip('"')
+        elif name.startswith("ORVS_ARM_"):
+            h.arm_layout.add(name[len("ORVS_ARM_") :])
+        elif name.startswith("ORVS_IRQ_") and name != "ORVS_IRQ_":
+            h.irq[name[len("ORVS_IRQ_") :]] = _num(value)
+        elif name.endswith("_BASE") and re.fullmatch(r"0x[0-9A-Fa-f]+u?", value):
+            h.base[name[: -len("_BASE")]] = _num(value)
+        elif name.endswith("_OFF") and re.fullmatch(r"0x[0-9A-Fa-f]+u?", value):
+            h.offset[name[: -len("_OFF")]] = _num(value)
+        elif fm := re.fullmatch(r"(\d+),\s*(\d+)", value):
+            h.fields[name] = (int(fm.group(1)), int(fm.group(2)))
+        else:
+            h.other[name] = value
+    return h
+
+
+def split_reg(h: Header, key: str) -> tuple[str, str]:
+    """LAYOUT_REG -> (layout, reg), the longest known layout prefix."""
+    layouts = sorted(set(h.svd_layout) | h.arm_layout, key=len, reverse=True)
+    for lay in layouts:
+        if key.startswith(lay + "_"):
+            return lay, key[len(lay) + 1 :]
+    raise KeyError(f"{key}: no layout prefix")
+
+
+def split_field(h: Header, key: str) -> tuple[str, str, str]:
+    """LAYOUT_REG_FIELD -> (layout, reg, field), the longest known register prefix."""
+    for reg_key in sorted(h.offset, key=len, reverse=True):
+        if key.startswith(reg_key + "_"):
+            lay, reg = split_reg(h, reg_key)
+            return lay, reg, key[len(reg_key) + 1 :]
+    raise KeyError(f"{key}: no register prefix")
+
+
+def svd_field(svd: Svd, periph: str, reg: str, name: str) -> tuple[int, int] | None:
+    """(pos, width) of a field, also when the SVD splits it into single bits
+    NAME0..NAMEk (RCC PLLM0..PLLM5): then they must be contiguous."""
+    flds = svd.fields[periph].get(reg, {})
+    if name in flds:
+        return flds[name]
+    bits = sorted(
+        (pos, int(n[len(name):])) for n, (pos, w) in flds.items()
+        if n.startswith(name) and n[len(name):].isdigit() and w == 1
+    )  # fmt: skip
+    if not bits:
+        return None
+    pos0 = bits[0][0]
+    if [b for b, _ in bits] != list(range(pos0, pos0 + len(bits))) or [i for _, i in bits] != list(
+        range(len(bits))
+    ):
+        return None
+    return pos0, len(bits)
+
+
+@pytest.fixture(scope="session")
+def stm32() -> ModuleType:
+    """This module: the parsers and SVD helpers."""
+    return sys.modules[__name__]
+
+
+@pytest.fixture(scope="session")
+def svd(repo: Path) -> Svd:
+    return load_svd(fetch_svd(repo))
+
+
+@pytest.fixture(scope="session")
+def regs(repo: Path) -> Header:
+    return parse_header(repo / "orvs_fw" / "ports" / "stm32f4" / "src" / "regs.h")

@@ -50,7 +50,9 @@ def frames(
     out = []
     for i in range(n):
         v = 32768 + amp * sq + rng.normal(0, 30, k.size)
-        out.append(windows.Frame(t0_us + i * period_us, i, t_ns, np.clip(v, 0, 65535), ch))
+        out.append(
+            windows.Frame(t0_us + i * period_us, i, t_ns.copy(), np.clip(v, 0, 65535), ch.copy())
+        )
     return out
 
 

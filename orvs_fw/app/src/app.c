@@ -388,11 +388,12 @@ static void handle(orvs_app_t *app, const mavlink_message_t *msg)
 void orvs_app_on_rx(orvs_app_t *app, const uint8_t *buf, uint16_t len)
 {
     for (uint16_t k = 0; k < len; k++) {
-        uint8_t errs = app->rx_status.parse_error;
-        uint8_t r = mavlink_frame_char_buffer(&app->rx_msg, &app->rx_status, buf[k], NULL, NULL);
-        if (app->rx_status.parse_error != errs) {
-            app->n.rx_parse_errors++;
-        }
+        /* the parser zeroes its parse_error count after each byte, reporting it in
+         * the r_mavlink_status copy's packet_rx_drop_count */
+        mavlink_status_t rs;
+        memset(&rs, 0, sizeof rs);
+        uint8_t r = mavlink_frame_char_buffer(&app->rx_msg, &app->rx_status, buf[k], NULL, &rs);
+        app->n.rx_parse_errors += rs.packet_rx_drop_count;
         if (r == MAVLINK_FRAMING_OK) {
             app->n.rx_packets++;
             handle(app, &app->rx_msg);

@@ -178,9 +178,8 @@ static void on_frame(void *ctx, const orvs_frame_t *f)
 static void on_error(void *ctx, orvs_wr_error_t code, uint64_t offset, const char *what)
 {
     host_t *h = ctx;
-    if (code != ORVS_WR_E_MAGIC && code != ORVS_WR_E_VERSION && code != ORVS_WR_E_HEADER) {
-        orvs_app_count_bad_frame(h->app);
-    }
+    (void)code;
+    orvs_app_count_bad_frame(h->app); /* a refused header counts as one bad window */
     if (h->err_lines < MAX_ERR_LINES) {
         fprintf(stderr, "orvs_host: %s: byte %llu: %s\n", h->windows_name,
                 (unsigned long long)offset, what);

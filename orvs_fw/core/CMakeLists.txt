@@ -1,1 +1,32 @@
-# core: see the owning module's README; targets defined here are named in orvs_fw/CMakeLists.txt
+# core: the portable measurement core (orvs_core, static, C11, no heap, float):
+# plans, estimators, stage selection, ratio, calibration table, status.
+# Public include dir core/include plus ${ORVS_GEN_DIR} for the generated
+# orvs_board.h (from hardware/frontend.toml, the one source of board numbers).
+set(ORVS_BOARD_H "${ORVS_GEN_DIR}/orvs_board.h")
+set(ORVS_FRONTEND_TOML "${ORVS_REPO_ROOT}/hardware/frontend.toml")
+add_custom_command(
+  OUTPUT "${ORVS_BOARD_H}"
+  COMMAND "${Python3_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/gen_board_header.py"
+          "${ORVS_FRONTEND_TOML}" "${ORVS_BOARD_H}"
+  DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/gen_board_header.py" "${ORVS_FRONTEND_TOML}"
+  COMMENT "orvs_board.h from hardware/frontend.toml"
+  VERBATIM)
+add_custom_target(orvs_board_h DEPENDS "${ORVS_BOARD_H}")
+
+add_library(orvs_core STATIC
+  src/config.c    # defaults from the board, range check
+  src/plan.c      # thesis and simultaneous acquisition plans
+  src/stage.c     # saturation test, per-axis stage choice
+  src/demod.c     # rectified and lock-in estimators, frequency tracking, noise
+  src/ratio.c     # Xm, nominal lens model, sigma propagation
+  src/crc32.c     # CRC-32 of the table format
+  src/caltable.c  # table validation and O(1) bilinear lookup
+  src/measure.c   # frame -> measurement pipeline, averaging, status
+  "${ORVS_BOARD_H}")
+add_dependencies(orvs_core orvs_board_h)
+target_include_directories(orvs_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/include" "${ORVS_GEN_DIR}")
+target_link_libraries(orvs_core PRIVATE orvs_warnings PUBLIC m)
+if(ORVS_FUZZ)
+  # Coverage instrumentation for the fuzzers that link the core.
+  target_compile_options(orvs_core PRIVATE -fsanitize=fuzzer-no-link,address,undefined)
+endif()

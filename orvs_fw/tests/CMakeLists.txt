@@ -1,1 +1,23 @@
-# tests: see the owning module's README; targets defined here are named in orvs_fw/CMakeLists.txt
+# tests: C unit tests of the core (ctest; under ASan/UBSan in the Makefile's host
+# build) and, with ORVS_FUZZ=ON (clang), the libFuzzer targets fuzz_caltable and
+# fuzz_frame. A minimal assert harness of our own (check.h); synth.c makes
+# synthetic ADC windows by driving the real acquisition plans.
+if(ORVS_FUZZ)
+  foreach(t fuzz_caltable fuzz_frame)
+    add_executable(${t} fuzz/${t}.c)
+    target_link_libraries(${t} PRIVATE orvs_core orvs_warnings)
+    target_compile_options(${t} PRIVATE -fsanitize=fuzzer,address,undefined)
+    target_link_options(${t} PRIVATE -fsanitize=fuzzer,address,undefined)
+  endforeach()
+  return()
+endif()
+
+add_library(orvs_test_synth STATIC synth.c)
+target_link_libraries(orvs_test_synth PUBLIC orvs_core PRIVATE orvs_warnings)
+
+foreach(t test_plan test_demod test_stage_ratio test_caltable test_measure)
+  add_executable(${t} ${t}.c)
+  target_link_libraries(${t} PRIVATE orvs_test_synth orvs_core orvs_warnings m)
+  add_test(NAME core_${t} COMMAND ${t})
+  set_tests_properties(core_${t} PROPERTIES TIMEOUT 60)
+endforeach()

@@ -36,4 +36,28 @@ void orvs_config_default(orvs_config_t *cfg);
  * (ORVS_CFG_E_*); the core refuses to run on a bad config. */
 int orvs_config_check(const orvs_config_t *cfg);
 
+/* orvs_config_check results: the first field out of range. */
+enum {
+    ORVS_CFG_OK = 0,
+    ORVS_CFG_E_BEACON_HZ = -1,        /* 200 .. 10000 Hz */
+    ORVS_CFG_E_FREQ_TOL = -2,         /* 0.03 .. 0.25 */
+    ORVS_CFG_E_ADC_RATE_SPS = -3,     /* 1e3 .. 1e6 */
+    ORVS_CFG_E_SAT_LOW = -4,          /* sat_low < sat_high */
+    ORVS_CFG_E_SAT_HIGH = -5,
+    ORVS_CFG_E_STAGE_GAIN_RATIO = -6, /* 1 .. 1000 */
+    ORVS_CFG_E_FOCAL_LENGTH_M = -7,   /* 1 mm .. 1 m */
+    ORVS_CFG_E_DETECTOR_HALF_M = -8,  /* 0.1 mm .. 0.1 m */
+    ORVS_CFG_E_FOV_HALF_RAD = -9,     /* 0 .. 1.2 rad */
+    ORVS_CFG_E_THESIS_WINDOW_S = -10, /* >= 1 beacon period, 4 windows fit ORVS_MAX_SAMPLES */
+    ORVS_CFG_E_SIM_PERIODS = -11,     /* 1 .. 16, window fits ORVS_MAX_SAMPLES */
+    ORVS_CFG_E_MIN_SNR = -12,         /* 0 .. 1e6 */
+    ORVS_CFG_E_ESTIMATOR = -13,
+    ORVS_CFG_E_PLAN = -14,
+    ORVS_CFG_E_WINDOWS_AVERAGED = -15 /* 1 .. 255 */
+};
+
+/* Name of the orvs_config_t field an ORVS_CFG_E_* code refers to ("" for OK,
+ * "?" for an unknown code): for error messages on the host and in Python. */
+const char *orvs_config_field_name(int code);
+
 #endif

@@ -32,4 +32,16 @@ void orvs_demod_lockin(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float 
 float orvs_demod_track_freq(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
                             float f0_hz, float tol);
 
+/* Noise of the rectified amplitudes: fills est->noise_var (variance of amp[0] +
+ * amp[1] of an orvs_demod_rectified result) from the lock-in fit's noise at
+ * freq_hz (the component of the channel difference orthogonal to the sum). */
+void orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
+                                float freq_hz, orvs_pair_est_t *est);
+
+/* orvs_demod_track_freq over up to 2 pairs at once (ch = {a0, b0, a1, b1}): the
+ * beacon frequency is common to both axes, so their powers add. npoints odd,
+ * 3..41, on the grid across +/- tol; with more than 3 a second, 4x finer pass. */
+float orvs_demod_track_freq_pairs(const orvs_frame_t *f, const uint8_t *ch, uint8_t npairs,
+                                  float f0_hz, float tol, uint8_t npoints);
+
 #endif

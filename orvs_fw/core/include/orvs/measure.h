@@ -42,10 +42,23 @@ typedef struct {
     /* averaging accumulator over cfg->windows_averaged frames */
     float acc_amp[4];
     float acc_w[2];
-    uint64_t acc_t_us;
+    uint64_t acc_t_us;      /* centre of the first frame of the current average */
     uint32_t acc_status;
     uint8_t acc_n;
     uint8_t _pad[3];
+    /* Fields added after the first API (keep the ones above in place): */
+    int32_t table_error;    /* set by the caller: last orvs_caltable_load result of a table
+                               offered (0 = none offered or OK); nonzero with table == NULL
+                               makes process_frame report TABLE_CORRUPT */
+    uint8_t noise_stage[2]; /* stage the smoothed noise_var belongs to (0 = none yet) */
+    uint8_t freq_locked;    /* lock-in has a tracked frequency (narrow search) */
+    uint8_t acc_stage[2];   /* stage of the last usable frame per axis */
+    uint8_t _pad2[3];
+    float acc_noise[2];     /* sum of per-frame noise_var of the usable frames */
+    float acc_skew_us;
+    float acc_freq_hz;
+    float acc_dt_us;        /* sum of frame centres minus acc_t_us (the first one's) */
+    uint32_t acc_samples;
 } orvs_state_t;
 
 void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st);

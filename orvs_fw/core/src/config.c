@@ -1,0 +1,101 @@
+/* config.c: the run-time configuration. Defaults come from the generated
+ * orvs_board.h (hardware/frontend.toml is the one source of hardware numbers);
+ * the check refuses any field out of range, including combinations whose
+ * windows would not fit a frame (ORVS_MAX_SAMPLES), so the rest of the core can
+ * rely on a sane config. */
+#include "orvs/config.h"
+
+#include <math.h>
+#include <stddef.h>
+
+#include "orvs/frame.h"
+#include "orvs/plan.h"
+#include "orvs_board.h"
+
+void orvs_config_default(orvs_config_t *cfg)
+{
+    cfg->beacon_hz = ORVS_BOARD_BEACON_HZ;
+    cfg->freq_tol = ORVS_BOARD_FREQ_TOL;
+    cfg->adc_rate_sps = ORVS_BOARD_ADC_RATE_SPS;
+    cfg->sat_low = (uint16_t)ORVS_BOARD_SAT_LOW;
+    cfg->sat_high = (uint16_t)ORVS_BOARD_SAT_HIGH;
+    cfg->stage_gain_ratio = ORVS_BOARD_STAGE_GAIN_RATIO;
+    cfg->focal_length_m = ORVS_BOARD_FOCAL_LENGTH_M;
+    cfg->detector_half_m = 0.5f * ORVS_BOARD_DETECTOR_WIDTH_M;
+    cfg->fov_half_rad = ORVS_BOARD_FOV_HALF_RAD;
+    cfg->thesis_window_s = ORVS_BOARD_THESIS_WINDOW_S;
+    cfg->sim_periods = ORVS_BOARD_SIM_PERIODS;
+    cfg->min_snr = ORVS_BOARD_MIN_SNR;
+    cfg->estimator = (uint8_t)ORVS_EST_LOCKIN;
+    cfg->plan = (uint8_t)ORVS_PLAN_SIMULTANEOUS;
+    cfg->windows_averaged = 1u;
+    cfg->_pad = 0u;
+}
+
+/* NaN fails every comparison, so "!(lo <= x && x <= hi)" also refuses NaN. */
+static int in_range(float x, float lo, float hi) { return isfinite(x) && x >= lo && x <= hi; }
+
+int orvs_config_check(const orvs_config_t *cfg)
+{
+    if (cfg == NULL)
+        return ORVS_CFG_E_BEACON_HZ;
+    if (!in_range(cfg->beacon_hz, 200.0f, 10000.0f))
+        return ORVS_CFG_E_BEACON_HZ;
+    if (!in_range(cfg->freq_tol, 0.03f, 0.25f))
+        return ORVS_CFG_E_FREQ_TOL;
+    if (!in_range(cfg->adc_rate_sps, 1e3f, 1e6f))
+        return ORVS_CFG_E_ADC_RATE_SPS;
+    if (cfg->sat_low >= cfg->sat_high)
+        return ORVS_CFG_E_SAT_LOW;
+    if ((unsigned)(cfg->sat_high - cfg->sat_low) < 16u)
+        return ORVS_CFG_E_SAT_HIGH;
+    if (!in_range(cfg->stage_gain_ratio, 1.0f, 1000.0f))
+        return ORVS_CFG_E_STAGE_GAIN_RATIO;
+    if (!in_range(cfg->focal_length_m, 1e-3f, 1.0f))
+        return ORVS_CFG_E_FOCAL_LENGTH_M;
+    if (!in_range(cfg->detector_half_m, 1e-4f, 0.1f))
+        return ORVS_CFG_E_DETECTOR_HALF_M;
+    if (!in_range(cfg->fov_half_rad, 1e-3f, 1.2f))
+        return ORVS_CFG_E_FOV_HALF_RAD;
+    /* A thesis window spans at least one beacon period and all four pair
+     * windows (X3, X2, Y3, Y2) fit one frame. */
+    if (!in_range(cfg->thesis_window_s, 1.0f / cfg->beacon_hz, 0.05f) ||
+        4.0f * (cfg->thesis_window_s * cfg->adc_rate_sps + 2.0f) > (float)ORVS_MAX_SAMPLES)
+        return ORVS_CFG_E_THESIS_WINDOW_S;
+    if (!in_range(cfg->sim_periods, 1.0f, 16.0f) ||
+        cfg->sim_periods / (cfg->beacon_hz * (1.0f - cfg->freq_tol)) * cfg->adc_rate_sps +
+                4.0f > (float)ORVS_MAX_SAMPLES)
+        return ORVS_CFG_E_SIM_PERIODS;
+    if (!in_range(cfg->min_snr, 0.0f, 1e6f))
+        return ORVS_CFG_E_MIN_SNR;
+    if (cfg->estimator >= (uint8_t)ORVS_EST_COUNT)
+        return ORVS_CFG_E_ESTIMATOR;
+    if (cfg->plan >= (uint8_t)ORVS_PLAN_COUNT)
+        return ORVS_CFG_E_PLAN;
+    if (cfg->windows_averaged < 1u)
+        return ORVS_CFG_E_WINDOWS_AVERAGED;
+    return ORVS_CFG_OK;
+}
+
+const char *orvs_config_field_name(int code)
+{
+    switch (code) {
+    case ORVS_CFG_OK: return "";
+    case ORVS_CFG_E_BEACON_HZ: return "beacon_hz";
+    case ORVS_CFG_E_FREQ_TOL: return "freq_tol";
+    case ORVS_CFG_E_ADC_RATE_SPS: return "adc_rate_sps";
+    case ORVS_CFG_E_SAT_LOW: return "sat_low";
+    case ORVS_CFG_E_SAT_HIGH: return "sat_high";
+    case ORVS_CFG_E_STAGE_GAIN_RATIO: return "stage_gain_ratio";
+    case ORVS_CFG_E_FOCAL_LENGTH_M: return "focal_length_m";
+    case ORVS_CFG_E_DETECTOR_HALF_M: return "detector_half_m";
+    case ORVS_CFG_E_FOV_HALF_RAD: return "fov_half_rad";
+    case ORVS_CFG_E_THESIS_WINDOW_S: return "thesis_window_s";
+    case ORVS_CFG_E_SIM_PERIODS: return "sim_periods";
+    case ORVS_CFG_E_MIN_SNR: return "min_snr";
+    case ORVS_CFG_E_ESTIMATOR: return "estimator";
+    case ORVS_CFG_E_PLAN: return "plan";
+    case ORVS_CFG_E_WINDOWS_AVERAGED: return "windows_averaged";
+    default: return "?";
+    }
+}

@@ -1,0 +1,328 @@
+/* measure.c: one frame -> (every windows_averaged frames) one measurement.
+ * Owns the order of the pipeline and everything that carries across frames:
+ * validate the frame, pick each axis's stage from what was sampled (stage 3,
+ * else stage 2, else saturated), track the beacon frequency (lock-in), estimate
+ * the pair amplitudes (stage-2 ones in stage-3-equivalent counts), smooth the
+ * noise per axis, average in amplitude, then ratio, angles (table or nominal
+ * model), SNR, 1-sigma and status bits. The last step checks every float with
+ * isfinite, so no NaN or Inf leaves the core whatever the input. */
+#include "orvs/measure.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "orvs/demod.h"
+#include "orvs/ratio.h"
+#include "orvs/stage.h"
+
+#define NOISE_ALPHA 0.125f   /* noise smoothing: ~8 frames, ~40 noise dof with 5 per frame */
+#define FREQ_ALPHA 0.25f     /* tracked frequency smoothing once locked */
+#define LOCKED_TOL 0.01f     /* +/- 1 % search around the tracked frequency */
+#define SNR_MAX 1e9f
+
+void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st)
+{
+    memset(st, 0, sizeof *st);
+    orvs_plan_init(&st->plan);
+    st->freq_hz = cfg->beacon_hz;
+}
+
+typedef struct {
+    uint8_t stage;       /* 3, 2, or 0 */
+    uint8_t has_pair;    /* est holds an estimate (usable pair, maybe saturated) */
+    uint8_t usable;      /* unsaturated usable pair */
+    uint8_t est_stage;   /* stage of the pair est came from */
+    uint8_t ch[2];
+    orvs_pair_est_t est;
+    float amp[2];        /* stage-3-equivalent */
+    float noise;         /* variance of amp[0] + amp[1], stage-3-equivalent */
+} axis_t;
+
+static void choose_stage(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
+                         uint8_t axis, axis_t *a, uint32_t *status)
+{
+    orvs_pair_scan_t s3, s2;
+    orvs_stage_scan(f, orvs_stage_channel(axis, 3u, 0u), orvs_stage_channel(axis, 3u, 1u),
+                    cfg->sat_low, cfg->sat_high, &s3);
+    orvs_stage_scan(f, orvs_stage_channel(axis, 2u, 0u), orvs_stage_channel(axis, 2u, 1u),
+                    cfg->sat_low, cfg->sat_high, &s2);
+    int u3 = orvs_stage_usable(&s3), u2 = orvs_stage_usable(&s2);
+    memset(a, 0, sizeof *a);
+    if (u3 && !s3.saturated) {
+        a->stage = a->est_stage = 3u;
+        a->usable = 1u;
+    } else if (u2 && !s2.saturated) {
+        a->stage = a->est_stage = 2u;
+        a->usable = 1u;
+    } else if (u3 || u2) {
+        a->est_stage = u2 ? 2u : 3u;  /* saturated everywhere sampled */
+        *status |= axis ? ORVS_ST_SAT_Y : ORVS_ST_SAT_X;
+    } else {
+        /* Nothing usable sampled for this axis: a malformed frame. */
+        *status |= ORVS_ST_BAD_INPUT | (axis ? ORVS_ST_NO_SIGNAL_Y : ORVS_ST_NO_SIGNAL_X);
+    }
+    if (a->est_stage) {
+        a->has_pair = 1u;
+        a->ch[0] = orvs_stage_channel(axis, a->est_stage, 0u);
+        a->ch[1] = orvs_stage_channel(axis, a->est_stage, 1u);
+    }
+    /* Simultaneous plan: the next frame's stage from the one sampled now. */
+    uint8_t *next = axis ? &st->plan.stage_y : &st->plan.stage_x;
+    if (cfg->plan != (uint8_t)ORVS_PLAN_SIMULTANEOUS)
+        *next = 3u;
+    else if (u3 && !u2)
+        *next = orvs_stage_next(cfg, 3u, &s3);
+    else if (u2 && !u3)
+        *next = orvs_stage_next(cfg, 2u, &s2);
+}
+
+static void track(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
+                  const axis_t ax[2])
+{
+    uint8_t ch[4];
+    uint8_t np = 0u;
+    for (int i = 0; i < 2; i++) {
+        if (!ax[i].usable)
+            continue;
+        ch[2 * np] = ax[i].ch[0];
+        ch[2 * np + 1] = ax[i].ch[1];
+        np++;
+    }
+    if (np == 0u)
+        return;
+    float lo = cfg->beacon_hz * (1.0f - cfg->freq_tol), hi = cfg->beacon_hz * (1.0f + cfg->freq_tol);
+    if (!(st->freq_hz >= lo && st->freq_hz <= hi)) {
+        st->freq_hz = cfg->beacon_hz;
+        st->freq_locked = 0u;
+    }
+    if (!st->freq_locked) {
+        st->freq_hz = orvs_demod_track_freq_pairs(f, ch, np, cfg->beacon_hz, cfg->freq_tol, 5u);
+    } else {
+        float fe = orvs_demod_track_freq_pairs(f, ch, np, st->freq_hz, LOCKED_TOL, 3u);
+        st->freq_hz += FREQ_ALPHA * (fe - st->freq_hz);
+    }
+    if (!(st->freq_hz >= lo))
+        st->freq_hz = lo;
+    if (st->freq_hz > hi)
+        st->freq_hz = hi;
+}
+
+static void estimate(const orvs_config_t *cfg, const orvs_state_t *st, const orvs_frame_t *f,
+                     axis_t *a)
+{
+    if (!a->has_pair)
+        return;
+    if (cfg->estimator == (uint8_t)ORVS_EST_RECTIFIED) {
+        orvs_demod_rectified(f, a->ch[0], a->ch[1], cfg->sat_low, cfg->sat_high, &a->est);
+        orvs_demod_rectified_noise(f, a->ch[0], a->ch[1], st->freq_hz, &a->est);
+    } else {
+        orvs_demod_lockin(f, a->ch[0], a->ch[1], st->freq_hz, cfg->sat_low, cfg->sat_high,
+                          &a->est);
+    }
+    float g = a->est_stage == 2u ? cfg->stage_gain_ratio : 1.0f;
+    a->amp[0] = a->est.amp[0] * g;
+    a->amp[1] = a->est.amp[1] * g;
+    a->noise = a->est.noise_var * g * g;
+}
+
+static float finite_or(float x, float dflt, uint32_t *status)
+{
+    if (isfinite(x))
+        return x;
+    *status |= ORVS_ST_BAD_INPUT;
+    return dflt;
+}
+
+static float snr_of(float a1, float a2, float noise)
+{
+    float s = a1 + a2;
+    if (!(s > 0.0f) || !isfinite(s))
+        return 0.0f;
+    if (!(noise > 0.0f))
+        return SNR_MAX;
+    float r = s / sqrtf(noise);
+    return (isfinite(r) && r < SNR_MAX) ? r : SNR_MAX;
+}
+
+static void bad_config(const orvs_state_t *st, const orvs_config_t *cfg, const orvs_frame_t *f,
+                       orvs_measurement_t *out)
+{
+    memset(out, 0, sizeof *out);
+    out->t_us = f->t0_us;
+    out->seq = st->out_seq;
+    out->status = ORVS_ST_BAD_INPUT | ORVS_ST_NO_SIGNAL_X | ORVS_ST_NO_SIGNAL_Y;
+    out->sigma_x = out->sigma_y = ORVS_SIGMA_MAX;
+    out->estimator = cfg->estimator;
+    out->plan = cfg->plan;
+    out->windows = 1u;
+}
+
+int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
+                       orvs_state_t *st, const orvs_frame_t *f, orvs_measurement_t *out)
+{
+    if (orvs_config_check(cfg) != ORVS_CFG_OK) {
+        bad_config(st, cfg, f, out);
+        st->out_seq++;
+        st->frames++;
+        st->bad_frames++;
+        return 1;
+    }
+    uint32_t fst = 0u;  /* this frame's status */
+    if (f->n > ORVS_MAX_SAMPLES)
+        fst |= ORVS_ST_BAD_INPUT;
+    uint16_t nv = f->n > ORVS_MAX_SAMPLES ? (uint16_t)ORVS_MAX_SAMPLES : f->n;
+    for (uint16_t k = 0; k < nv; k++) {
+        if (f->s[k].channel < 1u || f->s[k].channel > ORVS_NUM_CHANNELS) {
+            fst |= ORVS_ST_BAD_INPUT;
+            break;
+        }
+    }
+    if (f->flags & ORVS_FRAME_OVERRUN)
+        fst |= ORVS_ST_OVERRUN;
+
+    axis_t ax[2];
+    choose_stage(cfg, st, f, 0u, &ax[0], &fst);
+    choose_stage(cfg, st, f, 1u, &ax[1], &fst);
+    if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN)
+        track(cfg, st, f, ax);
+    float snr_frame[2] = {0.0f, 0.0f};
+    for (int i = 0; i < 2; i++) {
+        estimate(cfg, st, f, &ax[i]);
+        if (!ax[i].usable)
+            continue;
+        if (st->noise_stage[i] != ax[i].stage || !(st->noise_var[i] > 0.0f) ||
+            !isfinite(st->noise_var[i])) {
+            st->noise_var[i] = ax[i].noise;  /* first estimate, or a new stage's scale */
+            st->noise_stage[i] = ax[i].stage;
+        } else {
+            st->noise_var[i] += NOISE_ALPHA * (ax[i].noise - st->noise_var[i]);
+        }
+        if (!isfinite(st->noise_var[i]))
+            st->noise_var[i] = 0.0f;
+        snr_frame[i] = snr_of(ax[i].amp[0], ax[i].amp[1], st->noise_var[i]);
+    }
+    /* No signal on either axis: search the whole tolerance again next time. */
+    if (!(snr_frame[0] >= cfg->min_snr) && !(snr_frame[1] >= cfg->min_snr))
+        st->freq_locked = 0u;
+    else if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN)
+        st->freq_locked = 1u;
+
+    /* Frame centre and skew from the pairs the estimates came from. */
+    float cx = ax[0].est.t_centre_ns, cy = ax[1].est.t_centre_ns;
+    float centre_ns = 0.0f, skew_us = 0.0f;
+    if (ax[0].has_pair && ax[1].has_pair) {
+        centre_ns = 0.5f * (cx + cy);
+        skew_us = (cy - cx) * 1e-3f;
+    } else if (ax[0].has_pair) {
+        centre_ns = cx;
+    } else if (ax[1].has_pair) {
+        centre_ns = cy;
+    }
+    if (!(centre_ns >= 0.0f && centre_ns < 4.3e9f))
+        centre_ns = 0.0f;
+    if (!isfinite(skew_us))
+        skew_us = 0.0f;
+    uint64_t t_frame = f->t0_us + (uint64_t)(centre_ns * 1e-3f + 0.5f);
+
+    if (st->acc_n == 0u) {
+        memset(st->acc_amp, 0, sizeof st->acc_amp);
+        st->acc_w[0] = st->acc_w[1] = 0.0f;
+        st->acc_noise[0] = st->acc_noise[1] = 0.0f;
+        st->acc_stage[0] = st->acc_stage[1] = 0u;
+        st->acc_status = 0u;
+        st->acc_skew_us = st->acc_freq_hz = st->acc_dt_us = 0.0f;
+        st->acc_samples = 0u;
+        st->acc_t_us = t_frame;
+    }
+    st->acc_status |= fst & (ORVS_ST_BAD_INPUT | ORVS_ST_OVERRUN);
+    for (int i = 0; i < 2; i++) {
+        if (!ax[i].usable)
+            continue;
+        st->acc_amp[2 * i] += ax[i].amp[0];
+        st->acc_amp[2 * i + 1] += ax[i].amp[1];
+        st->acc_w[i] += 1.0f;
+        st->acc_noise[i] += st->noise_var[i];
+        st->acc_stage[i] = ax[i].stage;
+    }
+    st->acc_dt_us += (float)(t_frame - st->acc_t_us);
+    st->acc_skew_us += skew_us;
+    st->acc_freq_hz += st->freq_hz;
+    st->acc_samples += (uint32_t)ax[0].est.n[0] + ax[0].est.n[1] + ax[1].est.n[0] + ax[1].est.n[1];
+    st->acc_n++;
+    st->frames++;
+    if (fst & (ORVS_ST_BAD_INPUT | ORVS_ST_OVERRUN))
+        st->bad_frames++;
+    if (st->acc_n < cfg->windows_averaged)
+        return 0;
+
+    /* Output: the average over the frames in which each axis was usable. */
+    uint32_t status = st->acc_status;
+    float n = (float)st->acc_n;
+    memset(out, 0, sizeof *out);
+    float amp[4], noise[2], xm[2], sig_xm[2], snr[2];
+    uint8_t stage[2];
+    for (int i = 0; i < 2; i++) {
+        float w = st->acc_w[i];
+        if (w > 0.0f) {
+            amp[2 * i] = st->acc_amp[2 * i] / w;
+            amp[2 * i + 1] = st->acc_amp[2 * i + 1] / w;
+            noise[i] = st->acc_noise[i] / w / w;  /* variance of a mean of w frames */
+            stage[i] = st->acc_stage[i];
+        } else {
+            /* Never usable: report this frame's (saturated) amplitudes, flagged. */
+            amp[2 * i] = ax[i].amp[0];
+            amp[2 * i + 1] = ax[i].amp[1];
+            noise[i] = ax[i].noise;
+            stage[i] = 0u;
+            if (ax[i].has_pair)
+                status |= i ? ORVS_ST_SAT_Y : ORVS_ST_SAT_X;
+            else
+                status |= i ? ORVS_ST_NO_SIGNAL_Y : ORVS_ST_NO_SIGNAL_X;
+        }
+        for (int c = 0; c < 2; c++)
+            amp[2 * i + c] = finite_or(amp[2 * i + c], 0.0f, &status);
+        noise[i] = finite_or(noise[i], 0.0f, &status);
+        snr[i] = snr_of(amp[2 * i], amp[2 * i + 1], noise[i]);
+        if (!orvs_ratio(amp[2 * i], amp[2 * i + 1], &xm[i]) || snr[i] < cfg->min_snr)
+            status |= i ? ORVS_ST_NO_SIGNAL_Y : ORVS_ST_NO_SIGNAL_X;
+        sig_xm[i] = orvs_ratio_sigma(amp[2 * i], amp[2 * i + 1], noise[i]);
+    }
+    float ang_x = orvs_nominal_angle(cfg, xm[0]), ang_y = orvs_nominal_angle(cfg, xm[1]);
+    if (table != NULL) {
+        float tx = ang_x, ty = ang_y;
+        if (orvs_caltable_lookup(table, xm[0], xm[1], &tx, &ty) == 0u) {
+            ang_x = tx;
+            ang_y = ty;
+        } else {
+            status |= ORVS_ST_OUT_OF_RANGE;  /* angles stay the nominal model's */
+        }
+    } else {
+        status |= ORVS_ST_UNCALIBRATED;
+        if (st->table_error != 0)
+            status |= ORVS_ST_TABLE_CORRUPT;
+    }
+    for (int c = 0; c < 4; c++)
+        out->amp[c] = amp[c];
+    out->xm = finite_or(xm[0], 0.0f, &status);
+    out->ym = finite_or(xm[1], 0.0f, &status);
+    out->angle_x = finite_or(ang_x, 0.0f, &status);
+    out->angle_y = finite_or(ang_y, 0.0f, &status);
+    out->snr_x = finite_or(snr[0], 0.0f, &status);
+    out->snr_y = finite_or(snr[1], 0.0f, &status);
+    out->sigma_x = finite_or(orvs_angle_sigma(cfg, out->xm, sig_xm[0]), ORVS_SIGMA_MAX, &status);
+    out->sigma_y = finite_or(orvs_angle_sigma(cfg, out->ym, sig_xm[1]), ORVS_SIGMA_MAX, &status);
+    out->freq_hz = finite_or(st->acc_freq_hz / n, cfg->beacon_hz, &status);
+    out->xy_skew_us = finite_or(st->acc_skew_us / n, 0.0f, &status);
+    float dt = st->acc_dt_us / n;
+    out->t_us = st->acc_t_us + ((dt >= 0.0f && dt < 1.8e19f) ? (uint64_t)(dt + 0.5f) : 0u);
+    out->seq = st->out_seq++;
+    out->n_samples = st->acc_samples > 0xFFFFu ? (uint16_t)0xFFFFu : (uint16_t)st->acc_samples;
+    out->stage_x = (status & ORVS_ST_SAT_X) ? 0u : stage[0];
+    out->stage_y = (status & ORVS_ST_SAT_Y) ? 0u : stage[1];
+    out->estimator = cfg->estimator;
+    out->plan = cfg->plan;
+    out->windows = st->acc_n;
+    out->status = status;
+    st->acc_n = 0u;
+    return 1;
+}

@@ -283,6 +283,60 @@ class FrontEndModel:
         y = (self._sq_coef[row] * (-1.0 + 2.0 * e / self._sq_den[None, :])).sum(axis=1).real
         return sgn * y
 
+    def mean_volts(
+        self,
+        channels: npt.ArrayLike,
+        t_ns: npt.ArrayLike,
+        angle_x: float,
+        angle_y: float,
+        power_density_w_m2: float,
+    ) -> ArrayF:
+        """Noiseless stage outputs [V, relative to the mid-scale bias] at the
+        samples, before clipping and quantisation (beacon + flicker)."""
+        ch = np.asarray(channels).astype(np.int64)
+        t = np.asarray(t_ns).astype(np.int64)
+        row = CHANNEL_STAGE_ROW[ch]
+        i_e = self.electrode_currents(angle_x, angle_y, power_density_w_m2)
+        v = i_e[CHANNEL_ELECTRODE[ch]] * self.square_response(t, row)
+        if self._flk_w.size:
+            ts = t.astype(np.float64) * 1e-9
+            v += (
+                self._flk_amp[row] * np.cos(ts[:, None] * self._flk_w[None, :] + self._flk_ph[row])
+            ).sum(axis=1)
+        return v
+
+    def noise_cov_v2(
+        self,
+        channels: npt.ArrayLike,
+        t_ns: npt.ArrayLike,
+        angle_x: float,
+        angle_y: float,
+        power_density_w_m2: float,
+    ) -> ArrayF:
+        """Covariance [V^2] of the analog noise at the samples (the model's noise
+        process exactly: Cov(y_i, y_j) = c_i e^{L (t_i - t_j)} P c_j^H for t_i >= t_j,
+        zero between electrodes). Excludes the ADC's own noise and quantisation."""
+        ch = np.asarray(channels).astype(np.int64)
+        t = np.asarray(t_ns).astype(np.int64)
+        n = self._n
+        elec = CHANNEL_ELECTRODE[ch]
+        shot = np.sqrt(
+            2 * Q_E * np.maximum(self.electrode_currents(angle_x, angle_y, power_density_w_m2), 0.0)
+        )
+        cm = self._cm2[CHANNEL_STAGE_ROW[ch]].copy()
+        cm[:, n:] *= shot[elec][:, None]
+        dt = (t[:, None] - t[None, :]) * 1e-9
+        later = dt >= 0
+        # e^{L |dt|} applied on the later sample's side
+        e = np.exp(self._lam2[None, None, :] * np.abs(dt)[:, :, None])
+        cp = cm @ self._p_modal  # (k, 2n): c_i P
+        pc = self._p_modal @ cm.conj().T  # (2n, k): P c_j^H
+        a = np.einsum("in,ijn,nj->ij", cm, e, pc)  # c_i e P c_j^H  (i later)
+        b = np.einsum("in,ijn,jn->ij", cp, e.conj(), cm.conj())  # c_i P e^H c_j^H (j later)
+        cov = np.where(later, a, b).real
+        cov[elec[:, None] != elec[None, :]] = 0.0
+        return 0.5 * (cov + cov.T)
+
     # ---- noise ---------------------------------------------------------------
     def _noise_map(self, h_ns: int) -> npt.NDArray[np.complex128]:
         """M with eta = M z (z ~ N(0, I) real): the modal innovation over h_ns."""

@@ -1,0 +1,76 @@
+"""The generated dialect: the C core and the XML agree, both Python modules decode
+their messages, connections read files with our dialect."""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from orvs import protocol
+from orvs.errors import OrvsError
+
+REPO = Path(__file__).resolve().parents[2]
+INCLUDE = REPO / "orvs_fw" / "core" / "include" / "orvs"
+
+
+def _c_enum(text: str, prefix: str) -> dict[str, int]:
+    out = {}
+    for name, expr in re.findall(rf"\b({prefix}\w+)\s*=\s*([^,}}/\n]+)", text):
+        expr = expr.strip().rstrip(",").replace("u", "")
+        out[name] = int(eval(expr, {}))  # "1 << 3" style constants only
+    return out
+
+
+def test_status_bits_and_plans_agree_with_the_core_headers() -> None:
+    """app.h skips mavgen's copies of these enums in favour of the core's, so the
+    values must be the same."""
+    mav = protocol.mavlink()
+    status = _c_enum((INCLUDE / "status.h").read_text(), "ORVS_ST_")
+    assert len(status) == 10
+    for name, value in status.items():
+        assert getattr(mav, name) == value, name
+    cfg = (INCLUDE / "config.h").read_text()
+    plans = _c_enum(cfg, "ORVS_PLAN_")
+    assert plans["ORVS_PLAN_THESIS"] == mav.ORVS_PLAN_THESIS == 0
+    assert plans["ORVS_PLAN_SIMULTANEOUS"] == mav.ORVS_PLAN_SIMULTANEOUS == 1
+    est = _c_enum(cfg, "ORVS_EST_")
+    assert est["ORVS_EST_RECTIFIED"] == mav.ORVS_ESTIMATOR_RECTIFIED
+    assert est["ORVS_EST_LOCKIN"] == mav.ORVS_ESTIMATOR_LOCKIN
+
+
+def test_apm_module_reads_an_ardupilot_tlog_and_orvs_messages(logs_dir, tmp_path) -> None:
+    conn = protocol.connection(str(logs_dir / "vtol.tlog"), apm=True)
+    counts = Counter(m.get_type() for m in protocol.messages(conn))
+    assert counts["AHRS2"] > 800 and counts["ATTITUDE"] > 800
+    apm = protocol.encoder(apm=True)
+    m = apm.orvs_measurement_encode(5, 1, 0, [1, 2, 3, 4], 0.1, 0.2, 0.01, 0.02, 9, 9, 0, 0,
+                                    1000.0, 10.0, 188, 3, 3, 1, 1, 1)  # fmt: skip
+    got = protocol.parse(m.pack(apm), apm=True)
+    assert got[0].get_type() == protocol.MEASUREMENT and got[0].angle_y == pytest.approx(0.02)
+
+
+def test_connection_on_a_raw_stream_file(run, synth, tmp_path) -> None:
+    r = run(synth.stream(synth(10)))
+    f = tmp_path / "out.mavlink"
+    conn = protocol.connection(str(f))
+    counts = Counter(m.get_type() for m in protocol.messages(conn))
+    assert counts[protocol.MEASUREMENT] == 10 == len(r.of(protocol.MEASUREMENT))
+    assert counts[protocol.STATUS] >= 1
+
+
+def test_missing_generated_code_says_make_gen(monkeypatch) -> None:
+    import importlib
+
+    real = importlib.import_module
+
+    def fake(name: str, *a, **k):
+        if name.startswith("orvs._generated"):
+            raise ModuleNotFoundError(name)
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", fake)
+    with pytest.raises(OrvsError, match="make gen"):
+        protocol.mavlink()

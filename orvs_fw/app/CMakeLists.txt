@@ -12,3 +12,8 @@ if(CMAKE_CROSSCOMPILING)
   set(ORVS_APP_TABLE_CAP 16384 CACHE STRING "bytes per calibration-table buffer in orvs_app_t")
   target_compile_definitions(orvs_app PUBLIC ORVS_APP_TABLE_CAP=${ORVS_APP_TABLE_CAP})
 endif()
+
+if(ORVS_FUZZ)
+  # Coverage for fuzz_mavlink (ports/host), as the core does for itself.
+  target_compile_options(orvs_app PRIVATE -fsanitize=fuzzer-no-link,address,undefined)
+endif()

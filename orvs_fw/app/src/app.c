@@ -77,10 +77,12 @@ static int param_valid(unsigned i, float v)
 static void core_restart(orvs_app_t *app)
 {
     uint32_t frames = app->core.frames, seq = app->core.out_seq, bad = app->core.bad_frames;
+    int32_t table_error = app->core.table_error;
     orvs_state_init(&app->cfg, &app->core);
     app->core.frames = frames;
     app->core.out_seq = seq;
     app->core.bad_frames = bad;
+    app->core.table_error = table_error;
 }
 
 /* Apply parameter i = v. 0 ok, -2 out of range (nothing changed). */
@@ -182,15 +184,19 @@ static void load_stored(orvs_app_t *app, const uint8_t *stored, uint32_t len)
     if (claimed != 0u && claimed <= len) {
         len = claimed;
     }
+    int rc = ORVS_CAL_E_SIZE; /* larger than this build's table buffer */
     if (len <= ORVS_APP_TABLE_CAP) {
         memcpy(app->table_buf, stored, len);
-        if (orvs_caltable_load(app->table_buf, len, &app->cfg, &app->table) == ORVS_CAL_OK) {
+        rc = orvs_caltable_load(app->table_buf, len, &app->cfg, &app->table);
+        if (rc == ORVS_CAL_OK) {
             app->table_valid = 1;
             app->table_len = len;
             app->table_state = ORVS_TABLE_OK;
             return;
         }
     }
+    /* the core then reports TABLE_CORRUPT with UNCALIBRATED in every measurement */
+    app->core.table_error = rc;
     app->table_state = ORVS_TABLE_REFUSED;
     app->sticky_status |= ORVS_ST_TABLE_CORRUPT;
 }
@@ -259,6 +265,7 @@ static void table_commit(orvs_app_t *app)
                        ORVS_CAL_OK;
     app->table_state = app->table_valid ? ORVS_TABLE_OK : ORVS_TABLE_REFUSED;
     app->sticky_status &= ~(uint32_t)ORVS_ST_TABLE_CORRUPT;
+    app->core.table_error = 0;
     app->n.tables_committed++;
     send_table_ack(app, u->size, body_crc, ORVS_TABLE_RESULT_COMMITTED);
 }

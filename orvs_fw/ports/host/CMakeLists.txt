@@ -13,6 +13,10 @@ if(ORVS_FUZZ)
   if(NOT CMAKE_C_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "ORVS_FUZZ needs clang (CC=clang)")
   endif()
+  # Coverage and sanitizers in the code under test (the core does the same for
+  # itself); orvs_host then needs the sanitizer runtimes too.
+  target_compile_options(orvs_window_reader PRIVATE -fsanitize=fuzzer-no-link,address,undefined)
+  target_link_options(orvs_host PRIVATE -fsanitize=address,undefined)
   foreach(name fuzz_window fuzz_mavlink)
     add_executable(${name} fuzz/${name}.c)
     target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all)

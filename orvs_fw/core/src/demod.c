@@ -21,7 +21,7 @@
  *   channel combination) is that common shape, and projecting each channel's
  *   coefficients on it gives an estimate that does not depend on the beacon's
  *   phase and is not rectified by noise (no per-channel magnitude). A harmonic
- *   enters the template weighted by its own SNR (Wiener shrinkage), so at low
+ *   enters the template weighted by its own SNR (shrinkage), so at low
  *   SNR the filter falls back to the fundamental instead of projecting on noise.
  *   Amplitudes are in fundamental units [counts, peak]: at high SNR
  *   A_a + A_b = |T_1|, the sum's fundamental amplitude.
@@ -50,6 +50,11 @@
 #define NP_MAX (1 + 2 * NH_MAX)
 #define TRACK_POINTS 5u
 #define TRACK_HARMONICS 3
+/* Harmonic shrinkage 1 - K v / |T_h|^2. K = 2 would be the Wiener weight; 6 keeps
+ * a noise-only harmonic out 95 % of the time (|T_h|^2 / v is chi-square with 2
+ * dof), so pure noise does not look like signal, at the cost of admitting the
+ * harmonics only at fundamental SNR > ~12 (3rd) where they add ~0.2 dB. */
+#define WIENER_K 6.0f
 
 static const uint8_t harm[NH_MAX] = {1u, 3u, 5u};  /* odd: a square wave's */
 
@@ -379,8 +384,8 @@ static void lockin_core(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float
     if (!(v >= vq) || !isfinite(v))
         v = vq;
     /* Matched-filter template: the fundamental as measured, each higher harmonic
-     * shrunk by its own SNR (Wiener weight 1 - 2v/|T_h|^2, floored at 0), so a
-     * harmonic lost in noise does not dilute the projection at low SNR. */
+     * shrunk by its own SNR (weight 1 - K v/|T_h|^2, floored at 0), so a harmonic
+     * lost in noise does not dilute the projection at low SNR. */
     float tw[NP_MAX];
     float tw2 = 0.0f, pa = 0.0f, pb = 0.0f;
     for (int h = 0; h < nh; h++) {
@@ -388,7 +393,7 @@ static void lockin_core(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float
         float e = T[k] * T[k] + T[k + 1] * T[k + 1];
         float w = 1.0f;
         if (h > 0)
-            w = e > 2.0f * v ? 1.0f - 2.0f * v / e : 0.0f;
+            w = e > WIENER_K * v ? 1.0f - WIENER_K * v / e : 0.0f;
         tw[k] = w * T[k];
         tw[k + 1] = w * T[k + 1];
     }

@@ -206,3 +206,30 @@ def vector_from_pan_tilt(pan: npt.ArrayLike, tilt: npt.ArrayLike) -> ArrayF:
     return np.stack(
         np.broadcast_arrays(np.sin(p) * np.cos(t), np.sin(t), np.cos(p) * np.cos(t)), axis=-1
     )
+
+
+def bench_beacon_angles(
+    dx: npt.ArrayLike,
+    dy: npt.ArrayLike,
+    stage: str,
+    distance_m: float,
+    r_bench_sensor: npt.ArrayLike = R_BS_DOWN,
+) -> tuple[ArrayF, ArrayF]:
+    """Sensor angles (rad) of a beacon on a calibration stage.
+
+    dx, dy: the stage's displacement from the point on the sensor's nominal axis,
+    in m for a ``"planar"`` stage at ``distance_m`` (beacon at (dx, dy, d) in the
+    bench frame, z along the nominal axis) or as (pan, tilt) in rad for a
+    ``"pantilt"`` stage (:func:`vector_from_pan_tilt`). r_bench_sensor: the
+    sensor's orientation on the bench (sensor to bench), u_S = R^T u_bench.
+    """
+    dx = np.asarray(dx, float)
+    dy = np.asarray(dy, float)
+    if stage == "planar":
+        v = np.stack(np.broadcast_arrays(dx, dy, np.full_like(dx + dy, distance_m)), axis=-1)
+        v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    elif stage == "pantilt":
+        v = vector_from_pan_tilt(dx, dy)
+    else:
+        raise ValueError(f"stage must be 'planar' or 'pantilt', got {stage!r}")
+    return angles_from_vector(v @ np.asarray(r_bench_sensor, float))

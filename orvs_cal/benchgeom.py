@@ -117,18 +117,18 @@ def machine_target(
     return b.center_mm[0] + b.axis_sign[0] * x, b.center_mm[1] + b.axis_sign[1] * y
 
 
-def stage_vectors(
+def stage_displacement(
     b: BenchConfig,
     x_mm: npt.ArrayLike,
     y_mm: npt.ArrayLike,
     offset_mm: tuple[float, float] = (0.0, 0.0),
-) -> ArrayF:
-    """Unit beacon directions [..., 3] in the bench frame (z along the nominal
-    sensor axis) for machine positions; ``offset_mm`` shifts where the sensor
-    axis really meets the stage (a fitted nuisance parameter)."""
+) -> tuple[ArrayF, ArrayF]:
+    """Stage displacement from the sensor axis in the units of
+    :func:`orvs.geometry.bench_beacon_angles` (m, or rad for pan-tilt);
+    ``offset_mm`` is where the sensor axis really meets the stage (a fitted
+    nuisance parameter)."""
     dx = b.axis_sign[0] * (np.asarray(x_mm, float) - b.center_mm[0]) - offset_mm[0]
     dy = b.axis_sign[1] * (np.asarray(y_mm, float) - b.center_mm[1]) - offset_mm[1]
     if b.stage == "planar":
-        v = np.stack(np.broadcast_arrays(dx, dy, np.full_like(dx, b.distance_m * 1000.0)), -1)
-        return v / np.linalg.norm(v, axis=-1, keepdims=True)
-    return geometry.vector_from_pan_tilt(np.radians(dx), np.radians(dy))
+        return dx / 1000.0, dy / 1000.0
+    return np.radians(dx), np.radians(dy)

@@ -29,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from orvs import geometry
-from orvs_cal.benchgeom import BenchConfig, stage_vectors
+from orvs_cal.benchgeom import BenchConfig, stage_displacement
 
 ArrayF = npt.NDArray[np.float64]
 Inverse = Callable[[ArrayF, ArrayF], tuple[ArrayF, ArrayF]]
@@ -107,9 +107,9 @@ def sensor_angles(
     b: BenchConfig, pose: BenchPose, x_mm: ArrayF, y_mm: ArrayF
 ) -> tuple[ArrayF, ArrayF]:
     """True sensor angles (rad) of the beacon at machine positions, given a pose."""
-    u = stage_vectors(b, x_mm, y_mm, (pose.offset_x_mm, pose.offset_y_mm))
+    dx, dy = stage_displacement(b, x_mm, y_mm, (pose.offset_x_mm, pose.offset_y_mm))
     r = rotation(pose.tilt_x, pose.tilt_y, pose.roll)
-    return geometry.angles_from_vector(u @ r)  # R^T u for each row
+    return geometry.bench_beacon_angles(dx, dy, b.stage, b.distance_m, r)
 
 
 # --- the smooth model --------------------------------------------------------------

@@ -96,6 +96,10 @@ class LinkLost(OrvsError):
     pass
 
 
+class ReplyTimeout(LinkLost):
+    """No answer within the reply timeout (the link may be gone)."""
+
+
 class Stalled(OrvsError):
     pass
 
@@ -318,8 +322,20 @@ class GrblDriver:
     def unlock(self) -> None:
         self.command("$X")
 
-    def home(self, timeout_s: float = 300.0) -> None:
-        self.command("$H", timeout_s=timeout_s)
+    def home(self, max_s: float = 300.0, poll_s: float = 0.1) -> None:
+        """``$H``; its ``ok`` comes when homing is done, up to ``max_s`` of
+        ``wait``'s time (the sensor keeps being read meanwhile)."""
+        self.send("$H")
+        waited = 0.0
+        while True:
+            try:
+                self._pump(lambda: not self._pending, 0.02, "homing")
+                return
+            except ReplyTimeout:
+                if waited > max_s:
+                    raise
+            self.wait(poll_s)
+            waited += poll_s
 
     def move_to(self, x_mm: float, y_mm: float, feed_mm_min: float) -> None:
         """Absolute machine-coordinate move (returns once GRBL has queued it)."""

@@ -1,0 +1,337 @@
+"""The virtual bench: a GRBL CNC carrying the beacon, and the sensor watching it.
+
+Per frame (one window every ``1/frame_rate_hz`` of simulated time):
+CNC machine position -> true bench geometry (distance, where the sensor axis
+meets the stage, the sensor's tilt and roll: unknown to the fitter) -> sensor
+angles -> the link-budget time-domain model sampled on the firmware core's own
+acquisition plan (``orvs.dsp``) -> the .orvw window stream -> the firmware host
+port ``orvs_host`` -> MAVLink on its pty. The sensor thread is the clock's master.
+
+In simulated time the sensor runs in lock-step with whoever reads its pty: it
+produces the next frame only once the previous frame's MAVLink output has been
+read (or nobody has read for a while), so simulated time does not run away
+while the driver is busy and the bench time it reports does not depend on the
+host's speed. ``realtime=True`` paces frames to the wall clock instead.
+
+Faults: ``stop_stream`` (the sensor goes quiet), ``beacon_scale`` (ND filter
+removed: saturation; beacon blocked: no signal), and the CNC's own faults.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import math
+import os
+import subprocess
+import termios
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orvs import geometry
+from orvs_sim.clock import SimClock
+from orvs_sim.cnc.grbl import Fault, Grbl
+from orvs_sim.cnc.ptyport import PtyPort
+
+REPO = Path(__file__).resolve().parents[2]
+HOST_BIN = REPO / "build" / "host-release" / "ports" / "host" / "orvs_host"
+
+
+@dataclass
+class TrueBench:
+    """The bench as it really is (the fitter knows only the nominal part)."""
+
+    stage: str = "planar"
+    distance_m: float = 3.0
+    center_mm: tuple[float, float] = (-750.0, -750.0)
+    axis_sign: tuple[float, float] = (1.0, 1.0)
+    offset_mm: tuple[float, float] = (1.8, -1.2)  # sensor axis meets the stage here
+    tilt_deg: tuple[float, float] = (0.15, -0.10)  # about sensor x, y
+    roll_deg: float = 0.30  # about the optical axis
+    power_density_w_m2: float = 0.8e-3  # thesis Fig. 6.7
+
+    def angles(self, x_mm: float, y_mm: float) -> tuple[float, float]:
+        dx = self.axis_sign[0] * (x_mm - self.center_mm[0]) - self.offset_mm[0]
+        dy = self.axis_sign[1] * (y_mm - self.center_mm[1]) - self.offset_mm[1]
+        if self.stage == "planar":
+            dx, dy = dx / 1000.0, dy / 1000.0
+        else:
+            dx, dy = math.radians(dx), math.radians(dy)
+        r = geometry.rotation_from_rpy_deg(self.tilt_deg[0], self.tilt_deg[1], self.roll_deg)
+        ax, ay = geometry.bench_beacon_angles(dx, dy, self.stage, self.distance_m, r)
+        return float(ax), float(ay)
+
+
+@dataclass
+class SensorFaults:
+    stopped: bool = False
+    beacon_scale: float = 1.0
+    # (fault, at CNC move number): "saturate" / "nosignal" hold while the CNC is
+    # at that move's target; "stop" stops the stream from that move on.
+    at_move: list[tuple[str, int]] = field(default_factory=list)
+
+
+def _to_window(frame: Any, seq: int) -> Any:
+    from orvs import windows
+
+    if isinstance(frame, windows.Frame):
+        return frame
+    if hasattr(frame, "to_window"):
+        return frame.to_window()
+    return windows.Frame(
+        int(frame.t0_us),
+        int(getattr(frame, "seq", seq)),
+        np.asarray(frame.t_ns),
+        np.asarray(frame.value),
+        np.asarray(frame.channel),
+        int(getattr(frame, "flags", 0)),
+    )
+
+
+class VirtualSensor:
+    """Frames from the model through orvs_host onto a pty."""
+
+    def __init__(
+        self,
+        clock: SimClock,
+        cnc: Grbl,
+        bench: TrueBench,
+        link: Path,
+        table_file: Path,
+        seed: int = 1,
+        frame_rate_hz: float = 50.0,
+        params: dict[str, float] | None = None,
+        host_bin: Path | None = None,
+    ) -> None:
+        from link_budget.frontend import load_frontend
+        from link_budget.timedomain import FrontEndModel
+        from orvs import dsp
+
+        self.clock = clock
+        self.cnc = cnc
+        self.bench = bench
+        self.link = link
+        self.period_s = 1.0 / frame_rate_hz
+        self.faults = SensorFaults()
+        self.fe = load_frontend()
+        self.model = FrontEndModel(self.fe, seed=seed)
+        self.core = dsp.Core(dsp.CoreConfig.default())
+        self.frames = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.truth = (0.0, 0.0)
+        self._free = False
+        self._free_level = 0
+        host = Path(host_bin or os.environ.get("ORVS_HOST_BIN", HOST_BIN))
+        if not host.is_file():
+            from orvs.errors import OrvsError
+
+            raise OrvsError(f"{host}: firmware host port not built; run `make release`")
+        args = [
+            str(host),
+            "--windows",
+            "-",
+            "--pty-link",
+            str(link),
+            "--table-file",
+            str(table_file),
+            "--quiet",
+        ]
+        for k, v in (params or {}).items():
+            args += ["--param", f"{k}={v:g}"]
+        self.proc = subprocess.Popen(
+            args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL
+        )
+        assert self.proc.stdout is not None and self.proc.stdin is not None
+        line = self.proc.stdout.readline().decode().strip()  # "PTY /dev/pts/N"
+        if not line.startswith("PTY "):
+            raise RuntimeError(f"orvs_host did not start: {line!r}")
+        try:
+            fcntl.fcntl(self.proc.stdin.fileno(), 1031, 4096)  # F_SETPIPE_SZ: small run-ahead
+        except OSError:
+            pass
+        self._watch = os.open(line[4:], os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+        from orvs import windows
+
+        self.writer = windows.WindowWriter(self.proc.stdin)
+
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name="vsensor", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        try:
+            if self.proc.stdin is not None:
+                self.proc.stdin.close()
+        except OSError:
+            pass
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+        os.close(self._watch)
+
+    def _pending(self) -> int:
+        try:
+            return int.from_bytes(fcntl.ioctl(self._watch, termios.FIONREAD, b"\0\0\0\0"), "little")
+        except OSError:
+            return 0
+
+    def _lockstep(self) -> None:
+        """Wait until the host port's output for the last frame has been read.
+        When nobody reads (for 20 ms), run free until someone reads again."""
+        if self._free:
+            now = self._pending()
+            if now >= self._free_level:
+                self._free_level = now
+                return
+            self._free = False  # the client is reading again
+        t_end = time.monotonic() + 0.005
+        while self._pending() == 0 and time.monotonic() < t_end:
+            time.sleep(0.0001)  # the host port's answer to the frame
+        last, t_last = self._pending(), time.monotonic()
+        while last > 0 and not self._stop.is_set():
+            time.sleep(0.0001)
+            now = self._pending()
+            if now != last:
+                last, t_last = now, time.monotonic()
+            elif time.monotonic() - t_last > 0.02:
+                self._free, self._free_level = True, now
+                return
+
+    def _fault_scale(self) -> tuple[float, bool]:
+        scale, stopped = self.faults.beacon_scale, self.faults.stopped
+        moves = self.cnc.st.moves
+        for kind, k in self.faults.at_move:
+            if kind == "saturate" and moves == k:
+                scale *= 3000.0  # ND filter out
+            elif kind == "nosignal" and moves == k:
+                scale = 0.0  # beacon blocked
+            elif kind == "stop" and moves >= k:
+                stopped = True
+        return scale, stopped
+
+    def _run(self) -> None:
+        k = 0
+        while not self._stop.is_set():
+            t0 = k * self.period_s
+            x, y, _ = self.cnc.position()
+            ax, ay = self.bench.angles(float(x), float(y))
+            self.truth = (ax, ay)
+            scale, stopped = self._fault_scale()
+            pd = self.bench.power_density_w_m2 * scale
+
+            def sample_fn(
+                ch: Any, t_ns: Any, ax: float = ax, ay: float = ay, pd: float = pd
+            ) -> Any:
+                return self.model.sample(ch, t_ns, ax, ay, pd)
+
+            frame, _ = self.core.acquire(sample_fn, round(t0 * 1e9) + 1000)
+            if not stopped:
+                try:
+                    self.writer.write(_to_window(frame, k))
+                except (BrokenPipeError, ValueError, OSError):
+                    return
+                self.frames += 1
+                if not self.clock.realtime:
+                    self._lockstep()
+            k += 1
+            self.clock.advance_to((k) * self.period_s)
+
+
+class VirtualBench:
+    """CNC + sensor on one simulated clock, each behind its own pty."""
+
+    def __init__(
+        self,
+        workdir: Path,
+        bench: TrueBench | None = None,
+        realtime: bool = False,
+        seed: int = 1,
+        cnc_settings: dict[int, float] | None = None,
+        sensor_params: dict[str, float] | None = None,
+    ) -> None:
+        workdir.mkdir(parents=True, exist_ok=True)
+        self.workdir = workdir
+        self.bench = bench or TrueBench()
+        self.clock = SimClock(realtime)
+        self.cnc_port = PtyPort(workdir / "cnc.tty")
+        self.cnc = Grbl(self.clock, self.cnc_port, settings=cnc_settings)
+        self.sensor = VirtualSensor(
+            self.clock,
+            self.cnc,
+            self.bench,
+            workdir / "sensor.tty",
+            workdir / "sensor_table.bin",
+            seed=seed,
+            params=sensor_params,
+        )
+
+    @property
+    def cnc_path(self) -> str:
+        return self.cnc_port.path
+
+    @property
+    def sensor_path(self) -> str:
+        return str(self.sensor.link)
+
+    def start(self) -> VirtualBench:
+        self.cnc.start()
+        self.sensor.start()
+        return self
+
+    def stop(self) -> None:
+        self.sensor.stop()
+        self.clock.close()
+        self.cnc.stop()
+        self.cnc_port.close()
+
+    def __enter__(self) -> VirtualBench:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def truth(self) -> tuple[float, float]:
+        """True sensor angles (rad) of the beacon where the CNC is now."""
+        x, y, _ = self.cnc.position()
+        return self.bench.angles(float(x), float(y))
+
+    def inject(self, spec: str) -> None:
+        """Faults as ``kind@move[:arg]``: alarm, stall, unplug (arg: wall s),
+        saturate, nosignal, stop (the sensor stream)."""
+        try:
+            kind, rest = spec.split("@", 1)
+            move_s, _, arg = rest.partition(":")
+            move = int(move_s)
+        except ValueError as exc:
+            from orvs.errors import OrvsError
+
+            raise OrvsError(f"fault {spec!r}: expected kind@move[:arg], e.g. alarm@5") from exc
+        if kind in ("alarm", "stall", "unplug"):
+            self.cnc.schedule(Fault(kind, move, duration_s=float(arg or 1.5)))
+        elif kind in ("saturate", "nosignal", "stop"):
+            self.sensor.faults.at_move.append((kind, move))
+        else:
+            from orvs.errors import OrvsError
+
+            raise OrvsError(
+                f"fault {spec!r}: unknown kind {kind!r} (alarm, stall, unplug, "
+                "saturate, nosignal, stop)"
+            )
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "cnc": self.cnc_path,
+            "sensor": self.sensor_path,
+            "truth": asdict(self.bench),
+            "realtime": self.clock.realtime,
+        }

@@ -41,11 +41,11 @@ class BenchConfig:
 class AcquireConfig:
     """Per-point acquisition: settle, averaging, rejection, timeouts."""
 
-    settle_s: float = 0.2  # after Idle, in sensor time
+    settle_s: float = 0.15  # after Idle, in sensor time (gantry ring-down)
     samples: int = 25  # measurements averaged per point (0.5 s at 50 Hz)
     min_valid_fraction: float = 0.8  # fewer valid measurements flags the point
     reject_sigma: float = 4.0  # outliers beyond this many robust sigmas are dropped
-    poll_s: float = 0.05  # status poll interval (sensor time)
+    poll_s: float = 0.1  # status poll interval (sensor time; GRBL asks for <= 10 Hz)
     sensor_timeout_s: float = 5.0  # wall seconds without a measurement: stream stopped
     link_retry_s: float = 20.0  # wall seconds to get a lost serial link back
     move_timeout_factor: float = 3.0  # stall if a move takes this times its estimate + 2 s

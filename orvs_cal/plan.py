@@ -175,7 +175,9 @@ def estimate_s(
     total = 0.0
     for p in plan.points:
         d = math.hypot(p.x_mm - pos[0], p.y_mm - pos[1])
-        total += move_time_s(d, b.feed_mm_min, b.accel_mm_s2) + q.settle_s + q.samples / rate_hz
-        total += 2 * q.poll_s  # on average, Idle is seen half a poll late, twice
+        total += move_time_s(d, b.feed_mm_min, b.accel_mm_s2) + q.settle_s
+        # Idle is seen half a poll late on average; then one measurement marks the
+        # start of the settle time and `samples` more are averaged
+        total += 0.5 * q.poll_s + (1 + q.samples) / rate_hz
         pos = (p.x_mm, p.y_mm)
     return total

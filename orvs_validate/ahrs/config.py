@@ -32,6 +32,7 @@ class EkfConfig:
     init_att_sigma_deg: float = 10.0
     init_bias_sigma: float = 0.01
     gate_prob: float = 0.99999
+    gate_reset_n: int = 200
 
 
 @dataclass
@@ -47,6 +48,7 @@ class DivergenceConfig:
     att_sigma_limit_deg: float = 5.0
     nis_window_s: float = 10.0
     nis_persist_s: float = 5.0
+    nis_ratio_limit: float = 2.0
 
 
 @dataclass

@@ -38,6 +38,7 @@ class ConsistencyStats:
     nis_sample_bounds: tuple[float, float]  # 95 % per-sample chi-square(dof) bounds
     nis_fraction_in_bounds: float  # fraction of samples inside them (0.95 if consistent)
     window_s: float
+    correlation_samples: float  # integrated autocorrelation time of the innovations
     nis_window_bounds: tuple[float, float]  # 95 % bounds of a window's mean NIS
     nis_window_fraction_in_bounds: float
     nis_in_bounds: bool  # >= 90 % of windows inside their 95 % bounds
@@ -59,6 +60,17 @@ def autocorrelation(z: ArrayF, lags: int) -> ArrayF:
     f = np.fft.rfft(z, nfft, axis=0)
     ac = np.fft.irfft(f * np.conj(f), nfft, axis=0)[: lags + 1]
     return ac / np.where(ac[:1] > 0, ac[:1], 1.0)
+
+
+def correlation_time(z: ArrayF, max_lag: int = 500) -> float:
+    """Integrated autocorrelation time (samples) of the innovation columns, >= 1:
+    1 + 2 sum of the autocorrelation up to its first drop below 0.05."""
+    if len(z) < 4:
+        return 1.0
+    ac = autocorrelation(z, min(max_lag, len(z) - 1)).mean(axis=1)[1:]
+    below = np.flatnonzero(ac < 0.05)
+    m = int(below[0]) if len(below) else len(ac)
+    return float(max(1.0, 1.0 + 2.0 * ac[:m].sum()))
 
 
 def spectrum(t: ArrayF, z: ArrayF) -> tuple[ArrayF, ArrayF]:
@@ -113,7 +125,10 @@ def consistency(
             int((~inn.accepted).sum()),
         )
     _, wm, w = _window_means(t, nis, window_s)
-    wlo, whi = chi2_bounds(dof, w)
+    # Innovations are correlated (e.g. GPS-differenced acceleration over a GPS
+    # interval), so a window holds fewer independent samples than it has points.
+    tau = correlation_time(z)
+    wlo, whi = chi2_bounds(dof, max(1, int(w / tau)))
     wfrac = float(np.mean((wm >= wlo) & (wm <= whi)))
     lags_ = min(lags, n - 1)
     ac = autocorrelation(z, lags_)[1:]
@@ -130,6 +145,7 @@ def consistency(
         nis_sample_bounds=(lo, hi),
         nis_fraction_in_bounds=float(np.mean((nis >= lo) & (nis <= hi))),
         window_s=window_s,
+        correlation_samples=tau,
         nis_window_bounds=(wlo, whi),
         nis_window_fraction_in_bounds=wfrac,
         nis_in_bounds=wfrac >= 0.9,
@@ -152,7 +168,10 @@ def detect_divergence(res: EkfResult, cfg: DivergenceConfig) -> list[Flag]:
 
     flags: list[Flag] = []
     sig = np.sqrt(np.max(np.diagonal(res.att_cov, axis1=1, axis2=2), axis=1))
-    big = ~np.isfinite(sig) | (sig > np.radians(cfg.att_sigma_limit_deg))
+    lim = np.radians(cfg.att_sigma_limit_deg)
+    # Only growth counts: the initial uncertainty may start above the limit.
+    settled = np.maximum.accumulate(sig <= lim)
+    big = ~np.isfinite(sig) | ((sig > lim) & settled)
     for a, b, _ in _intervals(res.t, big):
         flags.append(
             Flag(a, b, "cov_blowup", f"attitude 1-sigma above {cfg.att_sigma_limit_deg} deg")
@@ -165,7 +184,7 @@ def detect_divergence(res: EkfResult, cfg: DivergenceConfig) -> list[Flag]:
         tw, wm, w = _window_means(inn.t, nis, cfg.nis_window_s)
         from scipy.stats import chi2
 
-        upper = float(chi2.ppf(0.999, inn.dof * w) / w)
+        upper = max(float(chi2.ppf(0.999, inn.dof * w) / w), cfg.nis_ratio_limit * inn.dof)
         high = wm > upper
         need = max(1, int(np.ceil(cfg.nis_persist_s / cfg.nis_window_s)))
         for a, b, c in _intervals(tw, high):

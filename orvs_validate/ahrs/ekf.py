@@ -76,7 +76,9 @@ class EkfResult:
 
     @property
     def diverged(self) -> bool:
-        return any(f.kind in ("non_finite", "cov_blowup", "nis_high") for f in self.flags)
+        return any(
+            f.kind in ("non_finite", "cov_blowup", "nis_high", "gate_reset") for f in self.flags
+        )
 
 
 def _xi(q: ArrayF) -> ArrayF:
@@ -114,7 +116,27 @@ def jac_rt(q: ArrayF, u: ArrayF) -> ArrayF:
 
 
 def _dcm(q: ArrayF) -> ArrayF:
-    return geometry.quat_to_dcm(q)
+    """R_NB of a unit quaternion (scalar path of orvs.geometry.quat_to_dcm, for speed)."""
+    q0, q1, q2, q3 = q
+    return np.array(
+        [
+            [
+                q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3,
+                2 * (q1 * q2 - q0 * q3),
+                2 * (q1 * q3 + q0 * q2),
+            ],
+            [
+                2 * (q1 * q2 + q0 * q3),
+                q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3,
+                2 * (q2 * q3 - q0 * q1),
+            ],
+            [
+                2 * (q1 * q3 - q0 * q2),
+                2 * (q2 * q3 + q0 * q1),
+                q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
+            ],
+        ]
+    )
 
 
 def _skew(v: ArrayF) -> ArrayF:
@@ -177,17 +199,20 @@ class _Filter:
         sa = math.radians(e.init_att_sigma_deg) / 2.0
         self.p0 = np.diag([sa * sa] * 4 + [e.init_bias_sigma**2] * 3)
         self.P = self.p0.copy()
+        self._eye7 = np.eye(7)
+        self._eye3 = np.eye(3)
         self._project()
         self.gn2 = e.gyro_noise**2
         self.bw2 = e.gyro_bias_walk**2
 
     def _project(self) -> None:
+        """Renormalise q and remove the covariance along q (the norm is not a state)."""
         q = self.x[:4]
-        q /= np.linalg.norm(q)
-        t = np.eye(7)
+        q /= math.sqrt(float(q @ q))
+        t = self._eye7.copy()
         t[:4, :4] -= np.outer(q, q)
-        self.P = t @ self.P @ t.T
-        self.P = 0.5 * (self.P + self.P.T)
+        p = t @ self.P @ t.T
+        self.P = 0.5 * (p + p.T)
 
     def predict(self, gyro: ArrayF, dt: float) -> None:
         if dt <= 0.0:
@@ -203,14 +228,14 @@ class _Filter:
         m = np.array([[c, -ex, -ey, -ez], [ex, c, ez, -ey], [ey, -ez, c, ex], [ez, ey, -ex, c]])
         q = x[:4]
         xi = _xi(q)
-        f = np.eye(7)
+        f = self._eye7.copy()
         f[:4, :4] = m
         f[:4, 4:] = -0.5 * dt * xi
         x[:4] = m @ q
         qq = (0.25 * self.gn2 * dt) * (xi @ xi.T)
         self.P = f @ self.P @ f.T
         self.P[:4, :4] += qq
-        self.P[4:, 4:] += np.eye(3) * (self.bw2 * dt)
+        self.P[4:, 4:] += self._eye3 * (self.bw2 * dt)
 
     def inflate(self, gap: float) -> None:
         """Bridge an IMU gap: unknown rotation at up to ~0.5 rad/s."""
@@ -220,20 +245,22 @@ class _Filter:
     def update(
         self, z: ArrayF, h: ArrayF, r_diag: ArrayF, gate: float
     ) -> tuple[float, ArrayF, bool]:
-        """Innovation z with Jacobian h (m, 7). Returns (NIS, diag S, accepted)."""
+        """Innovation z with Jacobian h (m, 7). Returns (NIS, diag S, accepted).
+        ``gate`` = inf forces the update."""
         ph = self.P @ h.T
-        s = h @ ph + np.diag(r_diag)
+        s = h @ ph
+        s.flat[:: len(z) + 1] += r_diag
+        sd = s.diagonal().copy()
         try:
-            sinv_z = np.linalg.solve(s, z)
+            sinv = np.linalg.inv(s)
         except np.linalg.LinAlgError:
-            return float("inf"), np.diag(s).copy(), False
-        nis = float(z @ sinv_z)
-        sd = np.diag(s).copy()
+            return float("inf"), sd, False
+        nis = float(z @ sinv @ z)
         if not nis <= gate:
             return nis, sd, False
-        k = np.linalg.solve(s, ph.T).T
+        k = ph @ sinv
         self.x += k @ z
-        self.P = self.P - k @ s @ k.T
+        self.P = self.P - k @ ph.T
         self._project()
         return nis, sd, True
 
@@ -395,6 +422,31 @@ def run_ekf(
     bcn_rec: list[tuple[float, ArrayF, ArrayF, float, bool]] = []
     zero43 = np.zeros((3, 3))
 
+    reject_run = {"accel": 0, "mag": 0, "beacon": 0}
+    max_reject = {"accel": e.gate_reset_n, "mag": e.gate_reset_n, "beacon": 10**9}
+
+    def gated(
+        name: str, z: ArrayF, h: ArrayF, r: ArrayF, gate: float, tt: float
+    ) -> tuple[float, ArrayF, bool]:
+        """Update with the chi-square gate; after gate_reset_n rejections in a row the
+        sensor is trusted again (forced update, flagged) so a filter that has drifted
+        away from a sensor cannot ignore it for ever."""
+        if reject_run[name] >= max_reject[name]:
+            nis, sd, ok = filt.update(z, h, r, float("inf"))
+            flags.append(
+                Flag(
+                    tt,
+                    tt,
+                    "gate_reset",
+                    f"{name}: {reject_run[name]} updates in a row gated out; forced an update",
+                )
+            )
+            reject_run[name] = 0
+            return nis, sd, ok
+        nis, sd, ok = filt.update(z, h, r, gate)
+        reject_run[name] = 0 if ok else reject_run[name] + 1
+        return nis, sd, ok
+
     def accel_update(k: int) -> None:
         x = filt.x
         q = x[:4]
@@ -407,12 +459,16 @@ def run_ekf(
             w = gyro[k] - x[4:]
             ub = rt @ v_imu[k]
             pred = np.cross(w, ub) - rt @ GVEC
-            h = np.hstack([_skew(w) @ jac_rt(q, v_imu[k]) - jac_rt(q, GVEC), _skew(ub)])
+            # omega x v_B is a correction computed from the current estimate, as in
+            # Barton's filter; linearising it in q and b would let gust-driven model
+            # errors (m/s^2) steer yaw and the gyro bias (at 20 m/s, 1 deg/s of bias
+            # is 0.35 m/s^2) and the filter diverges.
+            h = np.hstack([-jac_rt(q, GVEC), zero43])
         else:
             pred = -(rt @ GVEC)
             h = np.hstack([-jac_rt(q, GVEC), zero43])
         z = accel[k] - pred
-        nis, sd, ok = filt.update(z, h, ra, gate_f)
+        nis, sd, ok = gated("accel", z, h, ra, gate_f, float(t[k]))
         acc_rec.append((float(t[k]), z, sd, nis, ok))
 
     def mag_update(j: int, tt: float) -> None:
@@ -421,13 +477,14 @@ def run_ekf(
         if e.mag_mode == "heading":
             mn = _dcm(q) @ m
             z = np.array([math.remainder(az_field - math.atan2(mn[1], mn[0]), 2 * math.pi)])
-            h = np.r_[_yaw_jac(q), 0.0, 0.0, 0.0][None, :]
-            nis, sd, ok = filt.update(z, h, r_head, gate_m)
+            h = np.zeros((1, 7))
+            h[0, :4] = _yaw_jac(q)
+            nis, sd, ok = gated("mag", z, h, r_head, gate_m, tt)
         else:
             pred = _dcm(q).T @ field_ned  # type: ignore[operator]
             z = m - pred
             h = np.hstack([jac_rt(q, field_ned), zero43])  # type: ignore[arg-type]
-            nis, sd, ok = filt.update(z, h, rm, gate_m)
+            nis, sd, ok = gated("mag", z, h, rm, gate_m, tt)
         mag_rec.append((tt, z, sd, nis, ok))
 
     def beacon_update(j: int, tt: float) -> None:
@@ -442,9 +499,9 @@ def run_ekf(
         h[0, :4] = (ax[1:] - ax[0]) / eps
         h[1, :4] = (ay[1:] - ay[0]) / eps
         z = np.array([beacon.angle_x[j], beacon.angle_y[j]]) - pred
-        sp = cfg.beacon.gps_pos_sigma_h / max(float(rng_m[0]), 1.0)
+        sp = cfg.beacon.gps_pos_sigma_h / max(float(np.ravel(rng_m)[0]), 1.0)
         r = np.array([beacon.sigma_x[j] ** 2 + sp * sp, beacon.sigma_y[j] ** 2 + sp * sp])
-        nis, sd, ok = filt.update(z, h, r, gate_b)
+        nis, sd, ok = gated("beacon", z, h, r, gate_b, tt)
         bcn_rec.append((tt, z, sd, nis, ok))
 
     it = range(n)

@@ -14,7 +14,7 @@ void orvs_fault_init(uint8_t sysid, uint8_t compid)
     g_compid = compid;
 }
 
-void orvs_fault_text(uint8_t severity, const char *text)
+static void text_out(uint8_t severity, const char *text, int panic)
 {
     /* Own status: the fault may have hit while the app was mid-packet. */
     mavlink_status_t st = {0};
@@ -24,7 +24,18 @@ void orvs_fault_text(uint8_t severity, const char *text)
     for (uint32_t i = 0; i < sizeof t && text[i]; i++) t[i] = text[i];
     mavlink_msg_statustext_pack_status(g_sysid, g_compid, &st, &msg, severity, t, 0, 0);
     uint16_t n = mavlink_msg_to_send_buffer(buf, &msg);
-    orvs_usart_panic_write(buf, n);
+    if (panic) orvs_usart_panic_write(buf, n);
+    else (void)orvs_usart_write(buf, n);
+}
+
+void orvs_fault_text(uint8_t severity, const char *text)
+{
+    text_out(severity, text, 1);
+}
+
+void orvs_port_text(uint8_t severity, const char *text)
+{
+    text_out(severity, text, 0);
 }
 
 uint32_t orvs_fault_hex(char *out, const char *name, uint32_t v)

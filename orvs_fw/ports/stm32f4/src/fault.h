@@ -11,8 +11,10 @@
 /* MAVLink ids to report with (the app's). */
 void orvs_fault_init(uint8_t sysid, uint8_t compid);
 
-/* Send one STATUSTEXT now (polled; usable from any context). */
+/* Send one STATUSTEXT now, polled with interrupts off (fault context only). */
 void orvs_fault_text(uint8_t severity, const char *text);
+/* Queue one STATUSTEXT on the normal TX path (thread mode: boot reports). */
+void orvs_port_text(uint8_t severity, const char *text);
 
 /* Called by the fault handlers with the exception stack frame. */
 void orvs_fault_report(const uint32_t *frame, uint32_t exc_return);

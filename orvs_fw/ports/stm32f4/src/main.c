@@ -70,17 +70,17 @@ static void leds(orvs_port_t *p, int overran)
 
 static void report_boot(orvs_port_t *p, int watchdog_reset)
 {
-    if (watchdog_reset) orvs_fault_text(MAV_SEVERITY_ERROR, "RESET BY WATCHDOG");
+    if (watchdog_reset) orvs_port_text(MAV_SEVERITY_ERROR, "RESET BY WATCHDOG");
     if (p->clk.status) {
         char line[48] = "CLOCK FALLBACK ";
         const char *what = p->clk.source == ORVS_CLK_HSI_PLL ? "HSI PLL 168MHz" : "HSI 16MHz";
         uint32_t n = 15;
         for (uint32_t i = 0; what[i] && n < sizeof line - 1u; i++) line[n++] = what[i];
         line[n] = '\0';
-        orvs_fault_text(MAV_SEVERITY_WARNING, line);
+        orvs_port_text(MAV_SEVERITY_WARNING, line);
     }
     if (p->app.table_state == ORVS_TABLE_REFUSED)
-        orvs_fault_text(MAV_SEVERITY_WARNING, "STORED TABLE REFUSED: UNCALIBRATED");
+        orvs_port_text(MAV_SEVERITY_WARNING, "STORED TABLE REFUSED: UNCALIBRATED");
 }
 
 int main(void)

@@ -19,7 +19,7 @@ import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -62,6 +62,11 @@ class Frame:
     @property
     def n(self) -> int:
         return int(self.t_ns.shape[0])
+
+    @classmethod
+    def from_core(cls, f: Any) -> Frame:
+        """From an ``orvs.dsp.Frame`` (e.g. what ``Core.acquire`` returns)."""
+        return cls(int(f.t0_us), int(f.seq), f.t_ns, f.values, f.channels, int(f.flags))
 
 
 @dataclass

@@ -93,14 +93,13 @@ def test_signal(ch: np.ndarray, t_ns: np.ndarray, angle_x: float, angle_y: float
 
 def synth_frames(plan: int, n: int, angle_x_deg: float = 2.0, angle_y_deg: float = -1.0,
                  estimator: int | None = None, seed: int = 1) -> tuple[list[Any], int]:  # fmt: skip
-    """n frames acquired back to back through the core's plan (orvs.dsp) with
-    test_signal. Returns (frames as orvs.windows.Frame, plan)."""
+    """n frames acquired back to back through the core's plan (orvs.dsp.Core.acquire)
+    with test_signal, starting 1 ms after boot. Returns (orvs.windows.Frame list, plan)."""
     from orvs import dsp, windows
 
-    cfg = dsp.CoreConfig.default()
-    cfg.plan = plan
+    cfg = dsp.CoreConfig.default().replace(plan=plan)
     if estimator is not None:
-        cfg.estimator = estimator
+        cfg = cfg.replace(estimator=estimator)
     core = dsp.Core(cfg)
     rng = np.random.default_rng(seed)
     ax, ay = math.radians(angle_x_deg), math.radians(angle_y_deg)
@@ -109,15 +108,11 @@ def synth_frames(plan: int, n: int, angle_x_deg: float = 2.0, angle_y_deg: float
         return test_signal(ch, t_ns, ax, ay, cfg, rng)
 
     out = []
-    t0_ns = 1_000_000  # 1 ms after boot
-    period_ns = round(1e9 / float(cfg.adc_rate_sps))
-    for k in range(n):
-        fr, _ = core.acquire(sample_fn, t0_ns)
-        w = windows.Frame(int(fr.t0_us), k, np.asarray(fr.t_ns), np.asarray(fr.value),
-                          np.asarray(fr.channel), int(getattr(fr, "flags", 0)))  # fmt: skip
-        out.append(w)
-        # back to back: the next frame starts one conversion after this one's last sample
-        t0_ns = int(w.t0_us) * 1000 + int(w.t_ns[-1]) + period_ns
+    t0_ns = 1_000_000
+    for _ in range(n):
+        fr, _m = core.acquire(sample_fn, t0_ns)
+        out.append(windows.Frame.from_core(fr))
+        t0_ns = core.frame_end_ns  # back to back
     return out, plan
 
 

@@ -11,7 +11,9 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    from orvs.fwtool import bench, build
+    from orvs.fwtool import bench, build, flash, monitor
 
     build.register(sub)
     bench.register(sub)
+    flash.register(sub)
+    monitor.register(sub)

@@ -4,6 +4,7 @@ our generated dialect."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from orvs import protocol
 
@@ -107,3 +108,40 @@ def test_averaging_parameter(run, synth) -> None:
     r = run(synth.stream(synth(40)), args=["--param", "ORVS_AVG=4"])
     meas = r.of(protocol.MEASUREMENT)
     assert len(meas) == 10 and all(m.windows == 4 for m in meas)
+
+
+def test_host_port_equals_the_binding_and_sees_the_angle(run) -> None:
+    """Frames through the core's own plan (bench.synth_frames): the host port's
+    ORVS_MEASUREMENT fields are exactly what orvs.dsp computes from the same frames
+    (one C core), and the uncalibrated angle is the test signal's to within the
+    nominal model's float rounding."""
+    import math
+
+    from orvs import dsp, windows
+    from orvs.fwtool.bench import synth_frames
+
+    for plan in (0, 1):
+        fr, _ = synth_frames(plan=plan, n=30, angle_x_deg=3.0, angle_y_deg=-2.0)
+        data = windows.encode_header(plan) + b"".join(windows.encode_frame(f) for f in fr)
+        meas = run(data).of(protocol.MEASUREMENT)
+        core = dsp.Core(dsp.CoreConfig.default().replace(plan=plan))
+        ref = [
+            core.process(dsp.Frame(f.t0_us, f.seq, f.channel, f.value, f.t_ns, f.flags)) for f in fr
+        ]
+        assert len(meas) == len(ref) == 30
+        for m, r in zip(meas, ref, strict=True):
+            assert r is not None
+            assert (m.time_usec, m.seq, m.status) == (r.t_us, r.seq, int(r.status))
+            assert (m.stage_x, m.stage_y, m.n_samples, m.plan) == (
+                r.stage_x,
+                r.stage_y,
+                r.n_samples,
+                plan,
+            )
+            assert np.float32(m.angle_x) == np.float32(r.angle_x)
+            assert np.float32(m.angle_y) == np.float32(r.angle_y)
+            assert np.float32(m.xy_skew_us) == np.float32(r.xy_skew_us)
+        last = meas[-1]
+        assert math.degrees(last.angle_x) == pytest.approx(3.0, abs=0.02)
+        assert math.degrees(last.angle_y) == pytest.approx(-2.0, abs=0.02)
+        assert last.status == 32  # UNCALIBRATED only

@@ -46,6 +46,8 @@ typedef struct {
     const char *windows_name;
     int quiet;
     unsigned err_lines;
+    int plan_applied;
+    const orvs_wr_t *reader;
     orvs_app_t *app;
 } host_t;
 
@@ -164,9 +166,23 @@ static long read_file_bytes(const char *path, uint8_t *buf, size_t cap)
 
 /* ---- window reader sink -------------------------------------------------- */
 
+static void apply_header_plan(host_t *h)
+{
+    h->plan_applied = 1;
+    /* the frames were acquired with the header's plan: process them with it */
+    uint8_t plan = h->reader->plan;
+    if (plan != ORVS_WIN_PLAN_UNSET && orvs_app_param_set(h->app, "ORVS_PLAN", (float)plan) != 0) {
+        fprintf(stderr, "orvs_host: %s: byte 8: plan %u unknown; using %u\n", h->windows_name,
+                plan, h->app->cfg.plan);
+    }
+}
+
 static void on_frame(void *ctx, const orvs_frame_t *f)
 {
     host_t *h = ctx;
+    if (!h->plan_applied) {
+        apply_header_plan(h);
+    }
     orvs_app_on_frame(h->app, f);
     uint64_t end_us = f->t0_us;
     if (f->n > 0u) {
@@ -391,7 +407,8 @@ int main(int argc, char **argv)
 
     orvs_wr_init(&reader);
     orvs_wr_sink_t sink = {.on_frame = on_frame, .on_error = on_error, .ctx = &h};
-    int rc = 0, plan_applied = 0;
+    int rc = 0;
+    h.reader = &reader;
     while (!g_stop) {
         struct pollfd p[2] = {{.fd = win_fd, .events = POLLIN}, {.fd = mav_fd, .events = POLLIN}};
         int np = poll(p, 2, 100);
@@ -431,15 +448,6 @@ int main(int argc, char **argv)
             if (orvs_wr_feed(&reader, iobuf, (size_t)r, &sink) != 0) {
                 rc = 2; /* header refused: nothing in this stream can be trusted */
                 break;
-            }
-            if (!plan_applied && reader.header_done) {
-                plan_applied = 1;
-                /* the frames were acquired with the header's plan: process them with it */
-                if (reader.plan != ORVS_WIN_PLAN_UNSET &&
-                    orvs_app_param_set(&app, "ORVS_PLAN", (float)reader.plan) != 0) {
-                    fprintf(stderr, "orvs_host: %s: byte 8: plan %u unknown; using %u\n",
-                            h.windows_name, reader.plan, app.cfg.plan);
-                }
             }
         }
     }

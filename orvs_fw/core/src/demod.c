@@ -368,11 +368,17 @@ static void lockin_core(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float
         dd += d[k] * d[k];
         dt += d[k] * T[k];
     }
-    /* Noise: d's component orthogonal to T, per dimension. */
+    /* Noise: d's component orthogonal to T, per dimension. Formed as a vector
+     * (not dd - dt^2/t2, which cancels catastrophically in float at high SNR). */
     float perp = dd;
     int dof = nd;
     if (t2 > 1e-20f && isfinite(t2)) {
-        perp = dd - dt * dt / t2;
+        float alpha = dt / t2;
+        perp = 0.0f;
+        for (int k = 1; k <= nd; k++) {
+            float q = d[k] - alpha * T[k];
+            perp += q * q;
+        }
         dof = nd - 1;
     }
     if (!(perp >= 0.0f))

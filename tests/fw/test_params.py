@@ -94,3 +94,33 @@ def test_param_set_over_the_pty(pty_host, enc) -> None:
     assert h.wait_for(protocol.PARAM_VALUE).param_value == 0.0
     rc, err = h.close()
     assert rc == 0, err
+
+
+def test_param_set_through_a_fifo(host_bin, tmp_path, synth, enc) -> None:
+    """--mavlink-in FIFO is polled alongside the windows (a live link, not a file)."""
+    import os
+    import subprocess
+    import time
+
+    fifo = tmp_path / "mav.fifo"
+    os.mkfifo(fifo)
+    out = tmp_path / "out.mavlink"
+    p = subprocess.Popen(
+        [str(host_bin), "--windows", "-", "--out", str(out), "--mavlink-in", str(fifo)],
+        stdin=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert p.stdin is not None
+    with open(fifo, "wb") as f:  # blocks until orvs_host has opened it
+        f.write(enc.param_set_encode(S, C, b"ORVS_AVG", 2.0, 9).pack(enc))
+    end = time.monotonic() + 10
+    while time.monotonic() < end and b"ORVS_AVG" not in (out.read_bytes() if out.exists() else b""):
+        time.sleep(0.02)
+    p.stdin.write(synth.stream(synth(10), plan=None))
+    p.stdin.close()
+    assert p.wait(timeout=20) == 0
+    msgs = protocol.parse(out.read_bytes())
+    pv = [m for m in msgs if m.get_type() == protocol.PARAM_VALUE]
+    assert [(protocol.param_id(m), m.param_value) for m in pv] == [("ORVS_AVG", 2.0)]
+    meas = [m for m in msgs if m.get_type() == protocol.MEASUREMENT]
+    assert len(meas) == 5 and all(m.windows == 2 for m in meas)

@@ -327,7 +327,7 @@ def run_ekf(
                     float(tv[i]),
                     float(tv[i + 1]),
                     "gps_gap",
-                    f"no GPS velocity for {dtg[i]:.2f} s; accelerometer updates skipped",
+                    f"no GPS velocity for {dtg[i]:.2f} s; specific force predicted as gravity only",
                 )
             )
         if accel_model == "gps_differenced":
@@ -345,9 +345,18 @@ def run_ekf(
         else:
             v_imu = _interp3(t, tv, vel)
             f_ok = ok
-        if (~f_ok).all():
-            notes.append("GPS velocity does not overlap the IMU data: no accelerometer updates")
-    f_ok &= ~clipped
+        if (~f_ok).any():
+            frac = float(np.mean(~f_ok))
+            notes.append(
+                f"no GPS-derived acceleration for {100 * frac:.0f} % of the IMU samples (before the first fix, "
+                f"after the last, in gaps): there the specific force is predicted as gravity only with "
+                f"noise {e.accel_noise_nogps} m/s^2"
+            )
+    # Where GPS cannot give the acceleration, fall back to gravity only (right on the
+    # ground and in steady flight) with a larger noise, rather than no tilt reference.
+    fallback = ~f_ok
+    f_ok = ~clipped
+    ra_fb = np.full(3, e.accel_noise_nogps**2)
 
     # Magnetometer.
     mag_t = inp.mag_t
@@ -451,7 +460,12 @@ def run_ekf(
         x = filt.x
         q = x[:4]
         rt = _dcm(q).T
-        if accel_model == "gps_differenced":
+        r_acc = ra
+        if fallback[k]:
+            pred = -(rt @ GVEC)
+            h = np.hstack([-jac_rt(q, GVEC), zero43])
+            r_acc = ra_fb
+        elif accel_model == "gps_differenced":
             u = a_imu[k] - GVEC
             pred = rt @ u
             h = np.hstack([jac_rt(q, u), zero43])
@@ -468,7 +482,7 @@ def run_ekf(
             pred = -(rt @ GVEC)
             h = np.hstack([-jac_rt(q, GVEC), zero43])
         z = accel[k] - pred
-        nis, sd, ok = gated("accel", z, h, ra, gate_f, float(t[k]))
+        nis, sd, ok = gated("accel", z, h, r_acc, gate_f, float(t[k]))
         acc_rec.append((float(t[k]), z, sd, nis, ok))
 
     def mag_update(j: int, tt: float) -> None:

@@ -15,6 +15,7 @@ stage-3-equivalent ADC counts, angles in rad in the sensor frame
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum, IntFlag
@@ -108,7 +109,7 @@ class CalError(IntEnum):
 def _core() -> tuple[Any, Any]:
     """(ffi, lib) of the compiled core, checked against this module's constants."""
     try:
-        from orvs import _orvs_core  # type: ignore[attr-defined]
+        _orvs_core = importlib.import_module("orvs._orvs_core")
     except ImportError as exc:
         raise OrvsError(
             "orvs/_orvs_core*.so (the C core binding) is missing or stale: "
@@ -187,8 +188,7 @@ class CoreConfig:
         _, lib = _core()
         rc = lib.orvs_config_check(self._to_c())
         if rc != 0:
-            from orvs._orvs_core import ffi  # type: ignore[attr-defined]
-
+            ffi, _ = _core()
             name = ffi.string(lib.orvs_config_field_name(rc)).decode()
             raise OrvsError(f"core config: {name} = {getattr(self, name, '?')!r} out of range")
         return self

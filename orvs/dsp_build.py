@@ -177,8 +177,8 @@ uint32_t orvs_plan_nominal_frame_ns(const orvs_config_t *cfg);
 
 void orvs_demod_rectified(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
                           uint16_t sat_low, uint16_t sat_high, orvs_pair_est_t *out);
-void orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
-                                float freq_hz, orvs_pair_est_t *est);
+float orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
+                                 float freq_hz, orvs_pair_est_t *est);
 void orvs_demod_lockin(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float freq_hz,
                        uint16_t sat_low, uint16_t sat_high, orvs_pair_est_t *out);
 float orvs_demod_track_freq(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,

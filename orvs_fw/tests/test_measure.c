@@ -279,10 +279,18 @@ static void test_calibrated_and_table_status(void)
     CHECK(!(m.status & ORVS_ST_INVALID_MASK & ~ORVS_ST_OUT_OF_RANGE));
 }
 
+static void no_signal(int est);
+
 static void test_no_signal(void)
 {
+    for (int est = 0; est < 2; est++)
+        no_signal(est);
+}
+
+static void no_signal(int est)
+{
     rig_t r;
-    rig_init(&r, ORVS_PLAN_SIMULTANEOUS, ORVS_EST_LOCKIN);
+    rig_init(&r, ORVS_PLAN_SIMULTANEOUS, est);
     synth_scene_t sc;
     synth_scene_init(&sc, 0, 0, 3000, 1000);  /* X dark, Y lit */
     sc.noise = 20.0;
@@ -298,7 +306,7 @@ static void test_no_signal(void)
         if (m.status & ORVS_ST_NO_SIGNAL_X)
             CHECK(m.sigma_x > m.sigma_y);
     }
-    fprintf(stderr, "  noise only: %d of 100 frames NO_SIGNAL\n", flagged);
+    fprintf(stderr, "  noise only, est %d: %d of 100 frames NO_SIGNAL\n", est, flagged);
     CHECK(flagged >= 95);
 }
 

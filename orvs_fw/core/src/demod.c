@@ -437,8 +437,8 @@ void orvs_demod_lockin(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float 
     lockin_core(f, ch_a, ch_b, freq_hz, sat_low, sat_high, out, &v);
 }
 
-void orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
-                                float freq_hz, orvs_pair_est_t *est)
+float orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
+                                 float freq_hz, orvs_pair_est_t *est)
 {
     orvs_pair_est_t lk;
     float v;
@@ -450,6 +450,11 @@ void orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_
     float nv = v * (1.0f / n0 + 1.0f / n1) / (2.0f / m0 + 2.0f / m1);
     est->noise_var = isfinite(nv) ? nv : 0.0f;
     est->freq_hz = freq_hz;
+    float sum = lk.amp[0] + lk.amp[1];
+    if (!(sum > 0.0f) || !(lk.noise_var > 0.0f) || !(est->noise_var > 0.0f))
+        return 0.0f;
+    float det = sum * sqrtf(est->noise_var / lk.noise_var);  /* v cancels: no extra noise */
+    return isfinite(det) ? det : 0.0f;
 }
 
 /* Sum over pairs of the explained energy of the harmonic model at freq (all

@@ -36,6 +36,7 @@ typedef struct {
     orvs_pair_est_t est;
     float amp[2];        /* stage-3-equivalent */
     float noise;         /* variance of amp[0] + amp[1], stage-3-equivalent */
+    float det_amp;       /* rectified: lock-in amplitude in its noise units (detection) */
 } axis_t;
 
 static void choose_stage(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
@@ -114,12 +115,13 @@ static void estimate(const orvs_config_t *cfg, const orvs_state_t *st, const orv
         return;
     if (cfg->estimator == (uint8_t)ORVS_EST_RECTIFIED) {
         orvs_demod_rectified(f, a->ch[0], a->ch[1], cfg->sat_low, cfg->sat_high, &a->est);
-        orvs_demod_rectified_noise(f, a->ch[0], a->ch[1], st->freq_hz, &a->est);
+        a->det_amp = orvs_demod_rectified_noise(f, a->ch[0], a->ch[1], st->freq_hz, &a->est);
     } else {
         orvs_demod_lockin(f, a->ch[0], a->ch[1], st->freq_hz, cfg->sat_low, cfg->sat_high,
                           &a->est);
     }
     float g = a->est_stage == 2u ? cfg->stage_gain_ratio : 1.0f;
+    a->det_amp *= g;
     a->amp[0] = a->est.amp[0] * g;
     a->amp[1] = a->est.amp[1] * g;
     a->noise = a->est.noise_var * g * g;
@@ -228,6 +230,7 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
         memset(st->acc_amp, 0, sizeof st->acc_amp);
         st->acc_w[0] = st->acc_w[1] = 0.0f;
         st->acc_noise[0] = st->acc_noise[1] = 0.0f;
+        st->acc_det[0] = st->acc_det[1] = 0.0f;
         st->acc_stage[0] = st->acc_stage[1] = 0u;
         st->acc_status = 0u;
         st->acc_skew_us = st->acc_freq_hz = st->acc_dt_us = 0.0f;
@@ -242,6 +245,7 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
         st->acc_amp[2 * i + 1] += ax[i].amp[1];
         st->acc_w[i] += 1.0f;
         st->acc_noise[i] += st->noise_var[i];
+        st->acc_det[i] += snr_of(ax[i].det_amp, 0.0f, st->noise_var[i]);
         st->acc_stage[i] = ax[i].stage;
     }
     st->acc_dt_us += (float)(t_frame - st->acc_t_us);
@@ -283,7 +287,13 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
             amp[2 * i + c] = finite_or(amp[2 * i + c], 0.0f, &status);
         noise[i] = finite_or(noise[i], 0.0f, &status);
         snr[i] = snr_of(amp[2 * i], amp[2 * i + 1], noise[i]);
-        if (!orvs_ratio(amp[2 * i], amp[2 * i + 1], &xm[i]) || snr[i] < cfg->min_snr)
+        int weak = snr[i] < cfg->min_snr;
+        /* rectified: its amplitude of pure noise is the noise's deviation, so its
+         * own SNR cannot say "no signal"; the lock-in's (of a w-frame mean) can */
+        if (cfg->estimator == (uint8_t)ORVS_EST_RECTIFIED && w > 0.0f &&
+            st->acc_det[i] / sqrtf(w) < cfg->min_snr)
+            weak = 1;
+        if (!orvs_ratio(amp[2 * i], amp[2 * i + 1], &xm[i]) || weak)
             status |= i ? ORVS_ST_NO_SIGNAL_Y : ORVS_ST_NO_SIGNAL_X;
         sig_xm[i] = orvs_ratio_sigma(amp[2 * i], amp[2 * i + 1], noise[i]);
     }

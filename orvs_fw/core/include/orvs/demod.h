@@ -34,8 +34,12 @@ float orvs_demod_track_freq(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
 
 /* Noise of the rectified amplitudes: fills est->noise_var (variance of amp[0] +
  * amp[1] of an orvs_demod_rectified result) from the lock-in fit's noise at
- * freq_hz (the component of the channel difference orthogonal to the sum). */
-void orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
+ * freq_hz (the component of the channel difference orthogonal to the sum).
+ * Returns the lock-in amplitude of the pair sum rescaled so that, divided by
+ * sqrt(noise_var), it is the lock-in SNR: the rectified amplitude of pure noise
+ * is the noise's own deviation, so detection (NO_SIGNAL) uses this instead;
+ * measure.c divides by the smoothed noise. */
+float orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
                                 float freq_hz, orvs_pair_est_t *est);
 
 /* orvs_demod_track_freq over up to 2 pairs at once (ch = {a0, b0, a1, b1}): the

@@ -58,6 +58,7 @@ typedef struct {
     float acc_skew_us;
     float acc_freq_hz;
     float acc_dt_us;        /* sum of frame centres minus acc_t_us (the first one's) */
+    float acc_det[2];       /* rectified: sum of the per-frame lock-in detection SNR */
     uint32_t acc_samples;
 } orvs_state_t;
 

@@ -4,7 +4,7 @@
 set -euo pipefail
 D="$OUT/firmware-host"
 mkdir -p "$D"
-HOST=build/host-release/ports/host/orvs_host
+HOST=${ORVS_HOST:-build/host-release/ports/host/orvs_host}
 [ -x "$HOST" ] || HOST=build/host/ports/host/orvs_host
 .venv/bin/python - "$D" "$HOST" <<'PY'
 import subprocess

@@ -7,6 +7,7 @@ fixture (test modules cannot import a conftest under --import-mode=importlib).""
 from __future__ import annotations
 
 import fcntl
+import math
 import re
 import subprocess
 import sys
@@ -188,3 +189,62 @@ def svd(repo: Path) -> Svd:
 @pytest.fixture(scope="session")
 def regs(repo: Path) -> Header:
     return parse_header(repo / "orvs_fw" / "ports" / "stm32f4" / "src" / "regs.h")
+
+
+# ---- sample windows and a table for the emulated and monitored runs ----------
+
+
+def make_windows(path: Path, n_frames: int, saturate: tuple[int, ...] = ()) -> int:
+    """Write an .orvw of n_frames acquired by the firmware's own plan (orvs.dsp
+    Core.acquire, back to back with 7 ms idle): a 1 kHz square-wave beacon with
+    amplitudes that sweep the angles, stage 2 at 1/stage_gain_ratio of stage 3,
+    deterministic noise. In the frames listed in `saturate` the beacon is three
+    times brighter, so the X stage-3 pair clips and the plan samples X at stage 2
+    until it would not. Returns the plan used."""
+    import numpy as np
+
+    from orvs import dsp
+    from orvs.windows import Frame, write_windows
+
+    cfg = dsp.CoreConfig.default()
+    core = dsp.Core(cfg)
+    rng = np.random.default_rng(4)
+    state = {"i": 0}
+
+    def sample(ch: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
+        i = state["i"]
+        xm, ym = 0.6 * math.sin(0.3 * i), 0.5 * math.cos(0.2 * i)
+        a3 = np.array([0, 12e3 * (1 + xm), 12e3 * (1 - xm), 10e3 * (1 + ym), 10e3 * (1 - ym)])
+        if i in saturate:
+            a3[1:3] *= 3.0
+        amp = np.concatenate([a3, a3[1:] / cfg.stage_gain_ratio])[ch.astype(int)]
+        sq = np.sign(np.sin(2 * np.pi * 1000.0 * (t_ns * 1e-9) + 0.4))
+        v = 30000 + amp * sq + rng.normal(0.0, 20.0, ch.shape[0])
+        return np.clip(np.rint(v), 0, 65535).astype(np.uint16)
+
+    frames = []
+    t = 1_000_000_000  # 1 s after boot [ns]
+    for i in range(n_frames):
+        state["i"] = i
+        f, _ = core.acquire(sample, t)
+        t = core.frame_end_ns + 7_000_000  # 7 ms idle between frames
+        frames.append(Frame.from_core(f))
+    write_windows(path, frames, plan=cfg.plan)
+    return int(cfg.plan)
+
+
+def make_table(path: Path, table_id: int = 0x5EED) -> bytes:
+    """A 17 x 17 table of the nominal lens model over the full ratio range."""
+    import numpy as np
+
+    from orvs import dsp
+    from orvs.caltable import CalTable
+
+    cfg = dsp.CoreConfig.default()
+    g = np.linspace(-1.0, 1.0, 17)
+    k = cfg.detector_half_m / cfg.focal_length_m
+    ax = np.arctan(g * k)
+    nodes = np.stack(np.broadcast_arrays(ax[None, :], ax[:, None]), axis=-1)
+    t = CalTable(17, 17, -1.0, 1.0, -1.0, 1.0, cfg.fov_half_rad, table_id=table_id, nodes=nodes)
+    t.save(path)
+    return path.read_bytes()

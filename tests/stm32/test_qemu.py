@@ -9,12 +9,11 @@ sets; that bit is the one expected difference."""
 
 from __future__ import annotations
 
-import math
 import shutil
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -22,63 +21,24 @@ import pytest
 
 from orvs import protocol
 from orvs.fwtool import paths
-from orvs.windows import Frame, write_windows
 
 CLOCK_FALLBACK = 1 << 9  # ORVS_ST_CLOCK_FALLBACK, orvs_fw/core/include/orvs/status.h
 OVERRUN = 1 << 7  # ORVS_ST_OVERRUN
 INVALID = 0x19F  # ORVS_ST_INVALID_MASK
 QEMU = "qemu-system-arm"
 N_FRAMES = 24
+SATURATED = (5, 6, 13)  # frames whose X stage-3 pair clips: the plan moves X to stage 2
+TABLE_ID = 0x5EED
+UNCALIBRATED = 1 << 5
 
 
-def simultaneous_segment(repo: Path) -> tuple[list[int], int, int]:
-    """Oracle of the default (simultaneous) plan from the board file, as plan.c
-    documents it: channels Xa, Ya, Xb, Yb at stage 3, one conversion every
-    round(1e9 / rate) ns, enough whole turns for sim_periods beacon periods at the
-    low end of the frequency tolerance. If the firmware's plan differs, the
-    replay flags every frame OVERRUN and the test fails."""
-    hw = tomllib.loads((repo / "hardware" / "frontend.toml").read_text())
-    rate = hw["adc"]["throughput_sps"]
-    f0 = hw["beacon_modulation"]["frequency_hz"]
-    periods = hw["firmware"]["simultaneous_periods"]
-    tol = hw["firmware"]["freq_tol"]
-    period_ns = int(1e9 / rate + 0.5)
-    turns = math.ceil(periods / (f0 * (1.0 - tol)) * rate / 4 - 1e-4)
-    return [1, 3, 2, 4], period_ns, 4 * turns
-
-
-def make_windows(repo: Path, path: Path) -> None:
-    """Square-wave beacon at 1 kHz on the four stage-3 channels, amplitudes giving
-    a spread of angles over the frames, with deterministic noise, no saturation."""
-    chans, period_ns, n = simultaneous_segment(repo)
-    rng = np.random.default_rng(4)
-    frames = []
-    for i in range(N_FRAMES):
-        t_ns = np.arange(n, dtype=np.int64) * period_ns
-        ch = np.array([chans[k % 4] for k in range(n)], dtype=np.uint8)
-        xm, ym = 0.6 * math.sin(0.3 * i), 0.5 * math.cos(0.2 * i)
-        amp = {1: 3000 * (1 + xm), 2: 3000 * (1 - xm), 3: 2500 * (1 + ym), 4: 2500 * (1 - ym)}
-        sq = np.sign(np.sin(2 * np.pi * 1000.0 * (t_ns * 1e-9) + 0.4 + 0.05 * i))
-        a = np.array([amp[int(c)] for c in ch])
-        v = 30000 + a * sq + rng.normal(0.0, 20.0, n)
-        frames.append(
-            Frame(
-                t0_us=1_000_000 + 10_000 * i,
-                seq=i,
-                t_ns=t_ns.astype(np.uint32),
-                value=np.clip(np.rint(v), 100, 65000).astype(np.uint16),
-                channel=ch,
-            )
-        )
-    write_windows(path, frames, plan=1)
-
-
-def build_qemu_image(repo: Path, windows: Path, bdir: Path) -> Path:
+def build_qemu_image(repo: Path, windows: Path, table: Path, bdir: Path) -> Path:
     toolchain = repo / "orvs_fw" / "ports" / "stm32f4" / "toolchain-arm-none-eabi.cmake"
     cfg = [
         "cmake", "-S", str(repo / "orvs_fw"), "-B", str(bdir), "-G", "Ninja",
         "-DCMAKE_BUILD_TYPE=MinSizeRel", f"-DCMAKE_TOOLCHAIN_FILE={toolchain}",
         f"-DPython3_EXECUTABLE={sys.executable}", f"-DORVS_QEMU_WINDOWS={windows}",
+        f"-DORVS_QEMU_TABLE={table}",
     ]  # fmt: skip
     for cmd in (cfg, ["cmake", "--build", str(bdir), "--target", "orvs_fw_qemu"]):
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
@@ -101,22 +61,25 @@ EXACT = ("time_usec", "seq", "status", "n_samples", "stage_x", "stage_y", "estim
 
 
 def assert_same_measurement(q: dict[str, Any], h: dict[str, Any]) -> None:
-    """Exact where the value is integer/time arithmetic; the float results differ
-    only by libm rounding (newlib-nano's sinf/cosf on the MCU, glibc's on the host,
-    amplified by the lock-in's frequency search), so they are held to bounds far
-    inside the measurement's own uncertainty: angles within 1e-2 of their 1-sigma,
-    ratios within 1e-5 (their 1-sigma here is ~7e-4), amplitudes 1e-4 relative, the tracked frequency 1e-6 relative,
-    the noise-derived SNR and sigma 1e-2 relative."""
+    """Exact where the value is integer/time arithmetic or a decision. The float
+    results differ by libm rounding (newlib-nano's sinf/cosf on the MCU, glibc's
+    on the host) as amplified by the lock-in; they are held to bounds set by the
+    measurement's own uncertainty: angles within 1 % of their 1-sigma, ratios
+    within 1e-4, amplitudes within 20 % of their own 1-sigma (amp / SNR), SNR and
+    sigma (noise estimates, themselves uncertain by ~10 %) within 10 %, the tracked
+    frequency within 1e-6 relative. (Measured: SNR up to 5.5 %,
+    angles <= 0.5 % of sigma; stage-2 amplitudes up to 13 % of their sigma.)"""
     for k in EXACT:
         assert q[k] == h[k], k
     assert set(q) == set(h)
-    for ax in ("x", "y"):
-        tol = 1e-2 * h[f"sigma_{ax}"]
-        assert abs(q[f"angle_{ax}"] - h[f"angle_{ax}"]) <= tol, (ax, q, h)
-        assert abs(q[f"{ax}m"] - h[f"{ax}m"]) <= 1e-5, (ax, q, h)
+    for i, ax in enumerate(("x", "y")):
+        assert abs(q[f"angle_{ax}"] - h[f"angle_{ax}"]) <= 1e-2 * h[f"sigma_{ax}"], (ax, q, h)
+        assert abs(q[f"{ax}m"] - h[f"{ax}m"]) <= 1e-4, (ax, q, h)
         for k in (f"snr_{ax}", f"sigma_{ax}"):
-            assert q[k] == pytest.approx(h[k], rel=1e-2), k
-    assert q["amp"] == pytest.approx(h["amp"], rel=1e-4)
+            assert q[k] == pytest.approx(h[k], rel=0.1), k
+        for j in (2 * i, 2 * i + 1):
+            amp_sigma = h["amp"][j] / max(h[f"snr_{ax}"], 1.0)
+            assert abs(q["amp"][j] - h["amp"][j]) <= 0.2 * amp_sigma, (j, q, h)
     assert q["freq_hz"] == pytest.approx(h["freq_hz"], rel=1e-6)
 
 
@@ -131,19 +94,30 @@ def fields(msgs: list[Any], kind: str) -> list[dict[str, Any]]:
 
 
 @pytest.fixture(scope="module")
-def runs(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+def runs(repo: Path, tmp_path_factory: pytest.TempPathFactory, stm32: ModuleType) -> dict[str, Any]:
     assert shutil.which(QEMU), "qemu-system-arm is installed by `make apt`"
     host = paths.host_binary()
     assert host.is_file(), f"{host}: build the host port first (make host)"
     tmp = tmp_path_factory.mktemp("qemu")
     windows = tmp / "replay.orvw"
-    make_windows(repo, windows)
-    elf = build_qemu_image(repo, windows, tmp / "build")
+    stm32.make_windows(windows, N_FRAMES, saturate=SATURATED)
+    table = tmp / "table.orvc"
+    stm32.make_table(table, TABLE_ID)
+    elf = build_qemu_image(repo, windows, table, tmp / "build")
     qemu_out = tmp / "qemu_usart2.bin"
     q = run_qemu(elf, qemu_out)
     host_out = tmp / "host.bin"
     h = subprocess.run(
-        [str(host), "--windows", str(windows), "--out", str(host_out), "--quiet"],
+        [
+            str(host),
+            "--windows",
+            str(windows),
+            "--out",
+            str(host_out),
+            "--quiet",
+            "--table-file",
+            str(shutil.copy(table, tmp / "host_table.orvc")),
+        ],
         capture_output=True,
         text=True,
         timeout=60,
@@ -163,6 +137,8 @@ def test_qemu_image_exits_cleanly_through_semihosting(runs: dict[str, Any]) -> N
     assert status, "final ORVS_STATUS missing"
     assert status[-1]["frames"] == N_FRAMES
     assert status[-1]["bad_frames"] == 0
+    # The table linked into the emulated sector 11 was read and accepted at boot.
+    assert status[-1]["table_state"] == 1 and status[-1]["table_id"] == TABLE_ID
 
 
 def test_qemu_measurements_equal_host_port_field_for_field(runs: dict[str, Any]) -> None:
@@ -174,18 +150,23 @@ def test_qemu_measurements_equal_host_port_field_for_field(runs: dict[str, Any])
         assert mq["status"] & OVERRUN == 0, "replay found the plan's segments differ"
         mq["status"] &= ~CLOCK_FALLBACK
         assert_same_measurement(mq, mh)
-    # Not vacuous: the windows give valid, varied angles.
+    # Not vacuous: calibrated, varied angles, and the stage switch was replayed.
     valid = [m for m in h if m["status"] & INVALID == 0]
-    assert len(valid) == N_FRAMES
+    assert len(valid) >= N_FRAMES - 2 * len(SATURATED)
+    assert all(m["status"] & UNCALIBRATED == 0 for m in q)
     assert np.ptp([m["angle_x"] for m in valid]) > 0.05
+    assert {m["stage_x"] for m in q} >= {2, 3}
 
 
 def test_qemu_landing_target_equals_host_port(runs: dict[str, Any]) -> None:
+    """LANDING_TARGET goes out for valid measurements only: same count, same
+    fields, angles as in the measurement comparison."""
     q = fields(runs["qemu"], protocol.LANDING_TARGET)
     h = fields(runs["host"], protocol.LANDING_TARGET)
-    meas = fields(runs["host"], protocol.MEASUREMENT)
-    assert len(h) == N_FRAMES and len(q) == len(h)
+    meas = [m for m in fields(runs["host"], protocol.MEASUREMENT) if m["status"] & INVALID == 0]
+    assert len(h) == len(meas) >= N_FRAMES - 2 * len(SATURATED) and len(q) == len(h)
     for lq, lh, m in zip(q, h, meas, strict=True):
+        assert lh["time_usec"] == m["time_usec"]
         for k in lh:
             if k in ("angle_x", "angle_y"):
                 assert abs(lq[k] - lh[k]) <= 1e-2 * m[k.replace("angle", "sigma")], k

@@ -161,7 +161,7 @@ class Beacon:
 
     def replace(self, **kw: Any) -> Beacon:
         b = dataclasses.replace(self, **kw)
-        _check_fields(b, f"beacon {b.name}", "beacon")
+        _check_fields(b, f"beacon {b.name}", f"beacons.{b.name}")
         return b
 
 

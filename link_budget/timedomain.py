@@ -134,13 +134,23 @@ def _modes(fe: FrontEnd) -> _Modes:
     vb = vb / np.linalg.norm(vb, axis=0)[None, :]
     vinv = linalg.inv(vb)
     tdiag = np.diag(tb)
-    return _Modes(
+    modes = _Modes(
         lam=lam,
         v=vb.astype(complex),
         vinv=vinv.astype(complex),
         cm=(ss.c * tdiag[None, :]) @ vb,
         g=vinv @ (ss.b / tdiag[:, None]),
     )
+    if np.all(lam.imag == 0.0):
+        # All poles real (RC stages, well-damped loops): real arithmetic is exact
+        # and several times faster.
+        return _Modes(
+            *(
+                np.ascontiguousarray(np.real(x))
+                for x in (modes.lam, modes.v, modes.vinv, modes.cm, modes.g)
+            )
+        )  # type: ignore[arg-type]
+    return modes
 
 
 class FrontEndModel:
@@ -224,18 +234,19 @@ class FrontEndModel:
         gi = m.g[:, 1:2]  # i_in path, unit two-sided density 1/2 per unit one-sided
         q_shot = 0.5 * (gi @ gi.conj().T)
         lam2 = np.concatenate([m.lam, m.lam])
-        q = np.zeros((2 * n, 2 * n), dtype=complex)
+        dt = m.lam.dtype
+        q = np.zeros((2 * n, 2 * n), dtype=dt)
         q[:n, :n] = q_base
         q[n:, n:] = q_shot
         self._lam2 = lam2
         self._p_modal = -q / (lam2[:, None] + lam2.conj()[None, :])
-        v2 = np.zeros((2 * n, 2 * n), dtype=complex)
+        v2 = np.zeros((2 * n, 2 * n), dtype=dt)
         v2[:n, :n] = m.v
         v2[n:, n:] = m.v
         self._v2 = v2
         self._v2inv = np.linalg.inv(v2)
         self._cm2 = np.concatenate([m.cm, m.cm], axis=1)  # (2, 2n); shot half scaled later
-        self._xi = np.zeros((4, 2 * n), dtype=complex)
+        self._xi = np.zeros((4, 2 * n), dtype=dt)
         self._t_last = np.full(4, -1, dtype=np.int64)
         self._m_cache: OrderedDict[int, npt.NDArray[np.complex128]] = OrderedDict()
         self._m_stat: npt.NDArray[np.complex128] | None = None
@@ -371,7 +382,7 @@ class FrontEndModel:
         k = len(t)
         nn = 2 * self._n
         z = self._rng.standard_normal((k, nn))
-        xi = np.empty((k, nn), dtype=complex)
+        xi = np.empty((k, nn), dtype=self._xi.dtype)
         if self._t_last[e] < 0:
             xi[0] = self._stationary_map() @ z[0]
         else:
@@ -399,15 +410,19 @@ class FrontEndModel:
         eta: npt.NDArray[np.complex128],
         lam_h: npt.NDArray[np.complex128],
     ) -> None:
-        """xi[i] = lam_h * xi[i-1] + eta[i-1] for i >= 1, per mode (lfilter for the
-        modes with memory, direct for those that forget within one step)."""
-        from scipy.signal import lfilter
-
-        slow = np.abs(lam_h) > 1e-12
-        xi[1:, ~slow] = eta[:, ~slow]
-        for j in np.flatnonzero(slow):
-            y, _ = lfilter([1.0], [1.0, -lam_h[j]], eta[:, j], zi=np.array([lam_h[j] * xi[0, j]]))
-            xi[1:, j] = y
+        """xi[i] = lam_h * xi[i-1] + eta[i-1] for i >= 1, every mode at once, by a
+        log-step (Hillis-Steele) scan: only multiplications by |lam|^d <= 1, so it
+        is stable, and ~log2(n) vector operations instead of a Python loop."""
+        x = eta.copy()
+        x[0] += lam_h * xi[0]
+        p = lam_h.copy()
+        d = 1
+        k = x.shape[0]
+        while d < k:
+            x[d:] = x[d:] + p * x[:-d]
+            p = p * p
+            d *= 2
+        xi[1:] = x
 
     # ---- the sample_fn -------------------------------------------------------
     def sample(

@@ -1,0 +1,439 @@
+"""`orvs link-budget range|noise|sweep|plot|bench`.
+
+Every command takes ``--frontend PATH`` (default hardware/frontend.toml),
+``--set section.key=value`` (any front-end parameter, repeatable), ``--beacon A|B``
+with ``--power-w``, ``--beam-deg``, ``--alpha-l`` overrides, and ``--json [PATH]``
+(the figures as JSON on stdout, or into PATH). Power densities on the command
+line are in mW/m^2 (the unit of Fig. 6.8).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from orvs.errors import OrvsError
+
+
+def _common(p: argparse.ArgumentParser, beacon: bool = True) -> None:
+    p.add_argument(
+        "--frontend",
+        type=Path,
+        default=None,
+        help="front-end TOML (default hardware/frontend.toml)",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a front-end parameter, e.g. stage1.transimpedance_ohm=1e5 (repeatable)",
+    )
+    if beacon:
+        p.add_argument(
+            "--beacon", default="A", help="beacon preset from frontend.toml [beacons.*] (A, B)"
+        )
+        p.add_argument(
+            "--power-w", type=float, default=None, help="beacon average optical power [W]"
+        )
+        p.add_argument("--beam-deg", type=float, default=None, help="beacon beam full width [deg]")
+        p.add_argument(
+            "--alpha-l", type=float, default=None, help="beam loss factor of Eq. 6.10 (0..1]"
+        )
+    p.add_argument(
+        "--json",
+        nargs="?",
+        const="-",
+        default=None,
+        metavar="PATH",
+        help="write the figures as JSON (stdout, or PATH)",
+    )
+
+
+def _frontend(args: argparse.Namespace) -> Any:
+    from link_budget.frontend import load_frontend
+
+    fe = load_frontend(args.frontend)
+    kw: dict[str, str] = {}
+    for item in args.overrides:
+        if "=" not in item:
+            raise OrvsError(f"--set {item!r}: expected section.key=value")
+        k, v = item.split("=", 1)
+        kw[k.strip()] = v.strip()
+    if kw:
+        fe = fe.replace(**kw)
+    return fe
+
+
+def _beacon(fe: Any, args: argparse.Namespace) -> Any:
+    if args.beacon not in fe.beacons:
+        raise OrvsError(
+            f"--beacon {args.beacon!r}: expected one of {sorted(fe.beacons)} (frontend [beacons.*])"
+        )
+    b = fe.beacons[args.beacon]
+    kw = {}
+    if args.power_w is not None:
+        kw["power_w"] = args.power_w
+    if args.beam_deg is not None:
+        kw["beam_full_width_deg"] = args.beam_deg
+    if args.alpha_l is not None:
+        kw["alpha_l"] = args.alpha_l
+    return b.replace(**kw) if kw else b
+
+
+def _emit(args: argparse.Namespace, obj: dict[str, Any]) -> None:
+    if args.json is None:
+        return
+    text = json.dumps(obj, indent=1, allow_nan=False)
+    if args.json == "-":
+        print(text)
+    else:
+        from link_budget.sweep import atomic_write_json
+
+        atomic_write_json(Path(args.json), obj)
+        print(f"wrote {args.json}", file=sys.stderr)
+
+
+def _positive(name: str, unit: str, v: float) -> float:
+    if not math.isfinite(v) or v <= 0:
+        raise OrvsError(f"{name}: expected > 0 {unit}, got {v:g} {unit}")
+    return v
+
+
+# ---- range ---------------------------------------------------------------------------
+
+
+def cmd_range(args: argparse.Namespace) -> int:
+    from link_budget import analytic as A
+
+    fe = _frontend(args)
+    b = _beacon(fe, args)
+    acc = math.radians(_positive("--accuracy-deg", "deg", args.accuracy_deg))
+    if args.bench_json is not None:
+        phi, source = _phi_from_bench(Path(args.bench_json), args.config)
+    else:
+        phi = A.min_power_density_w_m2(
+            fe, acc, criterion=args.criterion, filter_loss=not args.no_filter_loss, gains=args.gains
+        )
+        source = f"analytic, criterion {args.criterion}, gains {args.gains}, " + (
+            "no filter loss"
+            if args.no_filter_loss
+            else f"{fe.filter.mismatch_loss_db:g} dB filter loss"
+        )
+    r = float(A.range_for_power_density(b, phi))
+    obj = {
+        "range_m": r,
+        "power_density_min_w_m2": phi,
+        "accuracy_deg": args.accuracy_deg,
+        "source": source,
+        "beacon": {
+            "name": b.name,
+            "power_w": b.power_w,
+            "beam_full_width_deg": b.beam_full_width_deg,
+            "alpha_l": b.alpha_l,
+        },
+    }
+    if args.json != "-":
+        print(
+            f"beacon {b.name}: {b.power_w:g} W, {b.beam_full_width_deg:g} deg beam, alpha_L {b.alpha_l:g}"
+        )
+        print(f"  {args.accuracy_deg:g} deg 1-sigma needs {phi * 1e3:.4g} mW/m^2 ({source})")
+        print(f"  range: {r:.1f} m")
+    _emit(args, obj)
+    return 0
+
+
+def _phi_from_bench(path: Path, label: str | None) -> tuple[float, str]:
+    try:
+        obj = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise OrvsError(f"{path}: not a bench JSON ({exc})") from None
+    rows = obj.get("results")
+    if not isinstance(rows, list):
+        raise OrvsError(f"{path}: expected an object with a list 'results'")
+    for r in rows:
+        lab = f"{r.get('plan')}/{r.get('estimator')}/x{r.get('windows_averaged')}"
+        if (label is None and r.get("is_thesis_config")) or lab == label:
+            phi = r.get("power_density_for_0p1deg_mw_m2")
+            if not isinstance(phi, int | float):
+                raise OrvsError(f"{path}: config {lab}: no power density for 0.1 deg")
+            return float(phi) * 1e-3, f"simulated, {lab}, variant {obj.get('variant')} ({path})"
+    raise OrvsError(f"{path}: no config {label or 'with is_thesis_config'}")
+
+
+# ---- noise ---------------------------------------------------------------------------
+
+
+def cmd_noise(args: argparse.Namespace) -> int:
+    from link_budget import analytic as A
+    from link_budget import stages as S
+
+    fe = _frontend(args)
+    if args.range_m is not None:
+        b = _beacon(fe, args)
+        phi = float(A.power_density(b, _positive("--range-m", "m", args.range_m)))
+    else:
+        phi = _positive("--power-mw-m2", "mW/m^2", args.power_mw_m2) * 1e-3
+    snr = float(A.snr(fe, phi, filter_loss=not args.no_filter_loss, gains=args.gains))
+    ang = math.radians(args.angle_deg)
+    sig = float(
+        A.angle_sigma_rad(fe, phi, ang, filter_loss=not args.no_filter_loss, gains=args.gains)
+    )
+    exact2 = S.noise_rms_v(fe, stage=2, variant=args.variant)
+    obj = {
+        "power_density_w_m2": phi,
+        "snr": snr,
+        "snr_db": float(A.snr_db(snr)),
+        "sigma_xm_eq67": float(A.sigma_xm(snr)),
+        "angle_sigma_deg_eq67": math.degrees(sig),
+        "required_snr_db": {
+            c: float(A.snr_db(A.required_snr(fe, math.radians(0.1), c))) for c in A.CRITERIA
+        },
+        "eq68_terms_v": A.eq68_terms_v(fe),
+        "eq68_total_v": A.eq68_noise_v(fe),
+        "stage2_noise_v_stated": fe.noise.stage2_rms_v,
+        "stage2_noise_v_transfer_functions": exact2,
+        "variant": args.variant,
+    }
+    if args.json != "-":
+        print(
+            f"power density {phi * 1e3:.4g} mW/m^2 at the aperture"
+            + ("" if args.no_filter_loss else f", {fe.filter.mismatch_loss_db:g} dB filter loss")
+        )
+        print(
+            f"  SNR (Eq. 6.9, {fe.noise.stage2_rms_v * 1e6:.0f} uV): {snr:.4g} = {obj['snr_db']:.2f} dB"
+        )
+        print(
+            f"  sigma_Xm (Eq. 6.7): {obj['sigma_xm_eq67']:.4g}; angle 1-sigma at {args.angle_deg:g} deg: "
+            f"{obj['angle_sigma_deg_eq67']:.4g} deg"
+        )
+        print(
+            "  0.1 deg over +/-15 deg needs: "
+            + ", ".join(f"{c} {v:.2f} dB" for c, v in obj["required_snr_db"].items())
+        )
+        print(f"  Eq. 6.8 at the stage-2 output: {obj['eq68_total_v'] * 1e6:.1f} uV RMS")
+        for k, v in obj["eq68_terms_v"].items():
+            print(f"    {k:24s} {v * 1e6:7.1f} uV")
+        print(
+            f"  transfer functions, 1 Hz .. 10 MHz, variant {args.variant}: {exact2['total'] * 1e6:.1f} uV RMS"
+        )
+    _emit(args, obj)
+    return 0
+
+
+# ---- sweep / plot / bench ----------------------------------------------------------------
+
+
+def _parse_configs(text: str | None) -> list[Any]:
+    from link_budget.sweep import ESTIMATORS, PLANS, Config, default_configs
+
+    if not text:
+        return default_configs()
+    out = []
+    for item in text.split(","):
+        parts = item.strip().split("/")
+        if len(parts) != 3 or parts[0] not in PLANS or parts[1] not in ESTIMATORS:
+            raise OrvsError(
+                f"--configs {item!r}: expected plan/estimator/xN with plan in {PLANS}, "
+                f"estimator in {ESTIMATORS}, e.g. thesis/rectified/x1"
+            )
+        try:
+            m = int(parts[2].lstrip("x"))
+        except ValueError:
+            raise OrvsError(f"--configs {item!r}: windows must be an integer, e.g. x9") from None
+        if not 1 <= m <= 255:
+            raise OrvsError(f"--configs {item!r}: windows averaged must be 1..255")
+        out.append(Config(parts[0], parts[1], m))
+    return out
+
+
+def _spec(args: argparse.Namespace, fe: Any) -> Any:
+    import numpy as np
+
+    from link_budget.sweep import SweepSpec
+
+    pmin = _positive("--pmin", "mW/m^2", args.pmin)
+    pmax = _positive("--pmax", "mW/m^2", args.pmax)
+    if pmax < pmin or args.points < 2:
+        raise OrvsError("--pmin/--pmax/--points: need pmin <= pmax and at least 2 points")
+    if args.n < 10:
+        raise OrvsError(f"--n: expected >= 10 measurements per point, got {args.n}")
+    if args.variant not in ("thesis", "excess"):
+        raise OrvsError(f"--variant {args.variant!r}: expected thesis or excess")
+    return SweepSpec(
+        configs=_parse_configs(args.configs),
+        power_densities_w_m2=list(np.geomspace(pmin, pmax, args.points) * 1e-3),
+        n_outputs=args.n,
+        variant=args.variant,
+        seed=args.seed,
+        angle_x=math.radians(args.angle_deg[0]),
+        angle_y=math.radians(args.angle_deg[1]),
+        jobs=max(1, args.jobs),
+        checkpoint=Path(args.checkpoint) if args.checkpoint else None,
+        progress=not args.no_progress,
+    )
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from link_budget.sweep import power_for_sigma, run_sweep, sweep_object
+
+    fe = _frontend(args)
+    spec = _spec(args, fe)
+    res = run_sweep(fe, spec)
+    obj = sweep_object(fe, spec, res)
+    if args.json != "-":
+        for c in obj["configs"]:
+            print(f"{c['label']}:")
+            for p in c["points"]:
+                s = p["sigma_deg"]
+                b = p["crb_deg"]
+                print(
+                    f"  {p['power_density_w_m2'] * 1e3:9.4g} mW/m^2  sigma "
+                    + (f"{s:.4g} deg" if s else "   --    ")
+                    + (f"  bound {b:.4g} deg" if b else "")
+                    + f"  valid {p['n_valid']}/{p['n_outputs']}"
+                )
+            phi = power_for_sigma([_pr(p) for p in c["points"]])
+            print(
+                f"  0.1 deg at {phi * 1e3:.4g} mW/m^2" if phi else "  0.1 deg: not reached in range"
+            )
+    _emit(args, obj)
+    if args.plot:
+        from link_budget.plot import plot_sweep
+
+        print(plot_sweep(fe, obj, Path(args.plot)))
+    return 0
+
+
+def _pr(d: dict[str, Any]) -> Any:
+    from link_budget.sweep import PointResult
+
+    return PointResult(**d)
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from link_budget.plot import plot_sweep
+
+    fe = _frontend(args)
+    try:
+        obj = json.loads(Path(args.input).read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise OrvsError(f"{args.input}: not a sweep JSON ({exc})") from None
+    if isinstance(obj, dict) and "sweep" in obj:
+        obj = obj["sweep"]
+    if not isinstance(obj, dict) or "configs" not in obj:
+        raise OrvsError(f"{args.input}: expected the object of `orvs link-budget sweep --json`")
+    out = plot_sweep(fe, obj, Path(args.out))
+    print(out)
+    _emit(args, {"plot": str(out)})
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from link_budget.bench import run_bench
+
+    fe = _frontend(args)
+    t0 = time.perf_counter()
+    obj = run_bench(
+        fe,
+        n=args.n,
+        points=args.points,
+        jobs=max(1, args.jobs),
+        seed=args.seed,
+        checkpoint=Path(args.checkpoint) if args.checkpoint else None,
+        progress=not args.no_progress,
+        plot=Path(args.plot) if args.plot else None,
+    )
+    obj["elapsed_s"] = time.perf_counter() - t0
+    if args.json != "-":
+        from link_budget.bench import format_table
+
+        print(format_table(obj))
+    _emit(args, obj)
+    return 0
+
+
+def _sweep_args(p: argparse.ArgumentParser, n: int, points: int) -> None:
+    p.add_argument("--pmin", type=float, default=0.05, help="lowest power density [mW/m^2]")
+    p.add_argument("--pmax", type=float, default=50.0, help="highest power density [mW/m^2]")
+    p.add_argument("--points", type=int, default=points, help="log-spaced power densities")
+    p.add_argument("--n", type=int, default=n, help="measurements (50 Hz outputs) per point")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    p.add_argument("--checkpoint", default=None, help="JSON checkpoint; a rerun resumes from it")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("range", help="range for a beacon at an accuracy (Eqs. 6.9 - 6.11)")
+    _common(p)
+    p.add_argument("--accuracy-deg", type=float, default=0.1, help="angle 1-sigma [deg]")
+    p.add_argument(
+        "--criterion",
+        choices=("thesis-rule", "eq6.7"),
+        default="thesis-rule",
+        help="SNR criterion: thesis's 49.5 dB rule or exact from Eq. 6.7 and the FOV",
+    )
+    p.add_argument(
+        "--gains",
+        choices=("stated", "model"),
+        default="stated",
+        help="net gains at 1 kHz: the thesis's rounded ones or the transfer functions",
+    )
+    p.add_argument(
+        "--no-filter-loss", action="store_true", help="ignore the filter's mismatch loss"
+    )
+    p.add_argument(
+        "--bench-json", default=None, help="use a simulated power density from a bench JSON"
+    )
+    p.add_argument(
+        "--config", default=None, help="config label in --bench-json (default: the thesis config)"
+    )
+    p.set_defaults(func=cmd_range)
+
+    p = sub.add_parser("noise", help="SNR, Eq. 6.7 noise and the Eq. 6.8 budget at a power density")
+    _common(p)
+    p.add_argument(
+        "--power-mw-m2", type=float, default=0.7, help="power density at the aperture [mW/m^2]"
+    )
+    p.add_argument("--range-m", type=float, default=None, help="or: range from the beacon [m]")
+    p.add_argument("--angle-deg", type=float, default=0.0, help="beacon angle on the axis [deg]")
+    p.add_argument("--gains", choices=("stated", "model"), default="stated")
+    p.add_argument("--no-filter-loss", action="store_true")
+    p.add_argument("--variant", choices=("thesis", "excess"), default="thesis")
+    p.set_defaults(func=cmd_noise)
+
+    p = sub.add_parser(
+        "sweep", help="Monte-Carlo angle noise vs power density through the firmware core"
+    )
+    _common(p, beacon=False)
+    _sweep_args(p, n=400, points=10)
+    p.add_argument(
+        "--configs",
+        default=None,
+        help="comma list plan/estimator/xN (default: the bench's eight configurations)",
+    )
+    p.add_argument("--variant", default="excess", help="model variant: thesis or excess")
+    p.add_argument("--angle-deg", type=float, nargs=2, default=(0.0, 0.0), metavar=("AX", "AY"))
+    p.add_argument("--plot", default=None, help="also write the Fig. 6.8 plot (.png/.svg)")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("plot", help="Fig. 6.8-style plot from a sweep JSON")
+    _common(p, beacon=False)
+    p.add_argument("input", help="JSON from `orvs link-budget sweep --json PATH` or bench")
+    p.add_argument("--out", required=True, help="figure path (.png or .svg)")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser(
+        "bench", help="the Fig. 6.8 comparison of configurations at 50 Hz (< 5 min, 2 cores)"
+    )
+    _common(p, beacon=False)
+    _sweep_args(p, n=400, points=10)
+    p.add_argument("--plot", default=None, help="also write the Fig. 6.8 plot (.png/.svg)")
+    p.set_defaults(func=cmd_bench)

@@ -1,0 +1,96 @@
+"""Fig. 6.8-style plot: 1-sigma angle noise versus power density, log-log, with
+the thesis's predicted line, simulated points per configuration and the bound."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from link_budget.frontend import FrontEnd
+from orvs.errors import OrvsError
+
+_MARKERS = {"rectified": "o", "lockin": "s"}
+
+
+def plot_sweep(fe: FrontEnd, sweep: dict[str, Any], out: Path, *, title: str | None = None) -> Path:
+    """Write the figure (format from the suffix: .png or .svg) and return its path.
+
+    ``sweep`` is the object `orvs link-budget sweep --json` writes: ``configs``
+    (list of {label, plan, estimator, windows_averaged, points: [...]}) and
+    ``power_densities_w_m2``."""
+    if out.suffix.lower() not in (".png", ".svg"):
+        raise OrvsError(f"{out}: plot format from the file name: expected .png or .svg")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from link_budget import analytic
+
+    phis = np.asarray(sweep.get("power_densities_w_m2") or [], dtype=float)
+    if phis.size == 0:
+        raise OrvsError("sweep results hold no power densities")
+    grid = np.geomspace(phis.min(), phis.max(), 200)
+    fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    pred = np.degrees(analytic.angle_sigma_rad(fe, grid, filter_loss=True, gains="stated"))
+    ax.plot(grid * 1e3, pred, "k-", lw=1.6, label="Predicted (Eq. 6.7, 300 uV, 10 dB loss)")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    plans_bound: dict[str, bool] = {}
+    for i, c in enumerate(sweep.get("configs", [])):
+        pts = [p for p in c["points"] if p.get("sigma_deg")]
+        if not pts:
+            continue
+        col = colours[i % len(colours)]
+        x = np.array([p["power_density_w_m2"] for p in pts]) * 1e3
+        y = np.array([p["sigma_deg"] for p in pts])
+        ax.plot(
+            x,
+            y,
+            _MARKERS.get(c["estimator"], "^"),
+            color=col,
+            ms=5,
+            ls=":",
+            lw=0.8,
+            label=f"{c['plan']}, {c['estimator']}, {c['windows_averaged']} window(s)"
+            + (" [thesis]" if c.get("is_thesis_config") else ""),
+        )
+        key = f"{c['plan']}/{c['windows_averaged']}"
+        bpts = [p for p in c["points"] if p.get("crb_deg")]
+        if bpts and key not in plans_bound:
+            plans_bound[key] = True
+            bx = np.array([p["power_density_w_m2"] for p in bpts]) * 1e3
+            by = np.array([p["crb_deg"] for p in bpts])
+            ax.plot(
+                bx,
+                by,
+                "--",
+                color=col,
+                lw=1.0,
+                alpha=0.8,
+                label=f"Cramer-Rao bound, {c['plan']}, {c['windows_averaged']} window(s)",
+            )
+    ax.axhline(0.1, color="0.5", lw=0.8)
+    ax.axvline(0.7, color="0.5", lw=0.8, ls="-.")
+    ax.text(0.7, 0.1, " thesis: 0.1 deg at 0.7 mW/m^2", fontsize=7, va="bottom", color="0.3")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("Beacon average power density at sensor [mW/m^2]")
+    ax.set_ylabel("1-sigma angle noise [deg]")
+    variant = sweep.get("variant", "?")
+    ax.set_title(
+        title or f"Angle noise vs power density (Fig. 6.8), model variant '{variant}', 50 Hz output"
+    )
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6.5, loc="lower left")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    fig.savefig(tmp, dpi=140)
+    plt.close(fig)
+    tmp.replace(out)
+    if not math.isfinite(float(pred[0])):
+        raise OrvsError("prediction not finite")
+    return out

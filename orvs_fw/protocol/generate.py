@@ -70,13 +70,25 @@ def _mavgen(xml: Path, out: str, lang: str) -> None:
 
 
 def generate(lang: str, out: Path) -> bool:
-    """Generate into out; returns False when the stamp says out is already current."""
+    """Generate into out; returns False when the stamp says out is already current.
+    A lock file serialises concurrent runs (two builds at once)."""
+    import fcntl
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # the lock lives outside the tree (nothing to ignore in git), one per output folder
+    key = hashlib.sha256(str(out).encode()).hexdigest()[:16]
+    with open(Path(tempfile.gettempdir()) / f"orvs-gen-{key}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return _generate_locked(lang, out)
+
+
+def _generate_locked(lang: str, out: Path) -> bool:
     stamp = _stamp(lang)
     stamp_file = out / STAMP
     if stamp_file.is_file() and stamp_file.read_text() == stamp:
+        os.utime(stamp_file)  # the build system compares the stamp's time with its inputs
         return False
     src = _pymavlink_xml_dir()
-    out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="orvs-gen-") as tmp_s:
         tmp = Path(tmp_s)
         xml_dir = tmp / "xml"

@@ -62,10 +62,17 @@ def _stamp(lang: str) -> str:
 
 
 def _mavgen(xml: Path, out: str, lang: str) -> None:
+    import contextlib
+    import io
+
     from pymavlink.generator import mavgen
 
     opts = mavgen.Opts(out, wire_protocol="2.0", language=lang, validate=True)
-    if not mavgen.mavgen(opts, [str(xml)]):
+    log = io.StringIO()  # mavgen narrates every step: shown only when it fails
+    with contextlib.redirect_stdout(log):
+        ok = mavgen.mavgen(opts, [str(xml)])
+    if not ok:
+        sys.stderr.write(log.getvalue())
         raise SystemExit(f"generate.py: mavgen failed on {xml}")
 
 

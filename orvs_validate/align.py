@@ -4,9 +4,11 @@ Clock model: ``t_autopilot = offset + (1 + drift_ppm * 1e-6) * t_sensor``.
 
 1. Coarse: cross-correlate "beacon predicted in view" (attitude + GPS + survey)
    with "valid measurement" on a 20 Hz grid (FFT), over every lag.
-2. Fine: least squares of measured minus predicted angles over the valid
-   measurements, in offset, drift and one constant angle offset per axis (so
-   an attitude bias does not pull the clock), robust (soft-L1) loss.
+2. Fine: a grid search and then least squares of measured minus predicted
+   angles over the valid measurements, in offset, drift and one constant angle
+   offset per pass and axis (so GPS offsets and attitude biases do not pull the
+   clock: within a straight pass they look like a time shift; the turbulence
+   wiggles both streams share do not), robust (soft-L1) loss.
 The uncertainty is the Gauss-Newton covariance scaled by the reduced
 chi-square and the residuals' lag-1 autocorrelation.
 """
@@ -94,43 +96,64 @@ def estimate_alignment(
     k = int(np.argmax(xc))
     lag = (k - (n_s - 1)) * dt + tg[0] - span_s[0]  # t_ap ~= t_s + lag
 
-    # 2. fine fit: t_ap = c + (1 + d 1e-6)(t_s - t_ref), plus angle offsets
+    # 2. fine fit: t_ap = c + (1 + d 1e-6)(t_s - t_ref), plus one constant angle
+    # offset per pass and axis (GPS offsets move whole passes; the clock shows in
+    # the turbulence wiggles both streams share)
     tv = ts[valid]
     mx, my = sensor.angle_x[valid], sensor.angle_y[valid]
     sx = np.hypot(sensor.sigma_x[valid], np.radians(0.05))
     sy = np.hypot(sensor.sigma_y[valid], np.radians(0.05))
     t_ref = float(np.mean(tv))
+    pid = np.concatenate([[0], np.cumsum(np.diff(tv) > survey.max_gap_s)])
+    k = int(pid[-1]) + 1
+    cnt = np.bincount(pid, minlength=k).astype(float)
 
     def pred(x: ArrayF) -> tuple[ArrayF, ArrayF]:
         t_ap = x[0] + (1 + x[1] * 1e-6) * (tv - t_ref)
         px = np.interp(t_ap, tg, gx, left=np.nan, right=np.nan)
         py = np.interp(t_ap, tg, gy, left=np.nan, right=np.nan)
-        return px + x[2], py + x[3]
+        return px, py
+
+    def demeaned_cost(c: float) -> float:
+        px, py = pred(np.array([c, 0.0]))
+        tot = 0.0
+        for m, p_, sg in ((mx, px, sx), (my, py, sy)):
+            r = np.nan_to_num((m - p_) / sg, nan=30.0)
+            r = r - (np.bincount(pid, r, minlength=k) / cnt)[pid]
+            tot += float(np.sum(np.minimum(r * r, 900.0)))
+        return tot
+
+    c0 = t_ref + lag
+    for span, stepc in ((0.6, 0.01), (0.012, 0.0005)):
+        grid = np.arange(c0 - span, c0 + span + stepc / 2, stepc)
+        c0 = float(grid[int(np.argmin([demeaned_cost(c) for c in grid]))])
 
     def fun(x: ArrayF) -> ArrayF:
-        px, py = pred(x)
-        r = np.concatenate([(mx - px) / sx, (my - py) / sy])
+        px, py = pred(x[:2])
+        ox, oy = x[2 : 2 + k], x[2 + k :]
+        r = np.concatenate([(mx - px - ox[pid]) / sx, (my - py - oy[pid]) / sy])
         return np.nan_to_num(
             r, nan=30.0
         )  # unpredicted samples: a constant, large (soft-L1) residual
 
-    x0 = np.array([t_ref + lag, 0.0, 0.0, 0.0])
-    # refine the coarse lag on the angles before the local fit (+/- 0.3 s, 10 ms steps)
-    best = min(
-        np.arange(-0.3, 0.301, 0.01),
-        key=lambda d: float(np.sum(np.minimum(fun(x0 + np.array([d, 0.0, 0.0, 0.0])) ** 2, 900))),
-    )
-    x0[0] += best
+    from scipy.sparse import lil_matrix
+
+    n = len(tv)
+    sp = lil_matrix((2 * n, 2 + 2 * k), dtype=int)
+    sp[:, 0:2] = 1
+    sp[np.arange(n), 2 + pid] = 1
+    sp[n + np.arange(n), 2 + k + pid] = 1
+    x0 = np.concatenate([[c0, 0.0], np.zeros(2 * k)])
+    px0, py0 = pred(x0[:2])
+    x0[2 : 2 + k] = np.bincount(pid, np.nan_to_num(mx - px0), minlength=k) / cnt
+    x0[2 + k :] = np.bincount(pid, np.nan_to_num(my - py0), minlength=k) / cnt
     res = least_squares(
-        fun,
-        x0,
-        method="trf",
-        loss="soft_l1",
-        f_scale=3.0,
-        x_scale=[0.01, 1.0, 1e-3, 1e-3],
-        diff_step=[1e-9, 1e-3, 1e-4, 1e-4],
-    )
-    px, py = pred(res.x)
+        fun, x0, jac_sparsity=sp.tocsr(), method="trf", loss="soft_l1", f_scale=3.0,
+        x_scale=np.concatenate([[1e-3, 1.0], np.full(2 * k, 1e-3)]),
+        diff_step=np.concatenate([[1e-10, 1e-3], np.full(2 * k, 1e-4)]),
+    )  # fmt: skip
+    px, py = pred(res.x[:2])
+    px, py = px + res.x[2 : 2 + k][pid], py + res.x[2 + k :][pid]
     ok = np.isfinite(px) & np.isfinite(py)
     dx, dy = (mx - px)[ok], (my - py)[ok]
     rms = (
@@ -138,18 +161,20 @@ def estimate_alignment(
         if ok.any()
         else float("inf")
     )
-    if ok.sum() < max(survey.min_samples, 0.5 * len(tv)) or rms > 2.0:
+    if ok.sum() < max(survey.min_samples, 0.5 * len(tv)) or rms > 1.0:
         raise OrvsError(
             f"{sensor_name}: no time alignment with {log_name} fits (best: {int(ok.sum())} of {len(tv)} valid "
             f"measurements predicted, residual {rms:.2f} deg RMS): the sensor log does not overlap the flight"
         )
     r = res.fun
-    dof = max(len(r) - 4, 1)
+    dof = max(len(r) - len(res.x), 1)
     chi2 = float(np.sum(r**2) / dof)
     rr = np.concatenate([dx, dy])
     rho = float(np.clip(np.corrcoef(rr[1:], rr[:-1])[0, 1], 0.0, 0.95)) if len(rr) > 10 else 0.0
     J = res.jac
-    cov = np.linalg.pinv(J.T @ J) * max(chi2, 1.0) * (1 + rho) / (1 - rho)
+    jtj = J.T @ J
+    jtj = jtj.toarray() if hasattr(jtj, "toarray") else np.asarray(jtj)
+    cov = np.linalg.pinv(jtj) * max(chi2, 1.0) * (1 + rho) / (1 - rho)
     c, d = float(res.x[0]), float(res.x[1])
     # offset at t_sensor = 0: c - (1 + d) t_ref; its variance from c and d
     g = np.array([1.0, -t_ref * 1e-6])

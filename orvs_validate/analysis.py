@@ -7,13 +7,19 @@ so |e_i| <= |d_i| + sigma_i + G_i with sigma_i the sensor 1-sigma (from SNR)
 and G_i the GPS band. The pass bound is the largest such value over the pass,
 the flight bound the largest over passes (the thesis's "<= 0.9 deg").
 
-Three ways to handle the GPS, all reported:
-- ``raw``: GPS as logged, fixed band G = drift rate x pass duration through the
-  pass geometry (the band the thesis draws);
-- ``thesis``: per-pass most-likely GPS drift (offset) removed, same fixed band
-  (Fig. 7.9 - 7.11);
-- ``estimated``: offsets fitted jointly with roll/pitch biases, band from the
-  offsets' own fitted uncertainty instead of the fixed band.
+Three ways to handle the GPS, all reported (G through the pass geometry,
+|d angle / d position| in the worst direction):
+- ``raw``: GPS as logged; G = drift rate x pass duration + 2 x the GPS's
+  absolute 1-sigma (``gps.offset_sigma_m``);
+- ``thesis`` (the headline, Fig. 7.9 - 7.11): per-pass most-likely GPS drift
+  (offset) removed, G = drift rate x pass duration (the thesis's band). With a
+  GPS that does not drift (drift rate 0, RTK) nothing is removed and G is the
+  absolute 2-sigma. Removing a per-pass offset also removes any constant
+  attitude error from d, so this bound leans on the band covering it, as the
+  thesis's does;
+- ``estimated``: offsets fitted jointly with roll/pitch biases, G = 2-sigma of
+  the fitted offsets.
+What the per-pass drift estimate buys over the fixed band alone: raw - thesis.
 """
 
 from __future__ import annotations
@@ -112,7 +118,8 @@ class Analysis:
             "n_passes": len(self.passes),
             "dropped_short_runs": self.dropped_runs,
             "bound_deg": self.bound_deg,
-            "bound_tightening_deg": self.bound_deg["thesis"] - self.bound_deg["estimated"],
+            # what removing the per-pass most-likely drift gains over the fixed band alone
+            "bound_tightening_deg": self.bound_deg["raw"] - self.bound_deg["thesis"],
             "roll_bias_deg": D(fj.roll_bias),
             "roll_bias_sigma_deg": D(fj.roll_bias_sigma),
             "pitch_bias_deg": D(fj.pitch_bias),
@@ -121,6 +128,7 @@ class Analysis:
                 "chi2_red": fj.chi2_red,
                 "residual_lag1_autocorrelation": fj.rho,
                 "converged": fj.success,
+                "error_floor_deg": fj.floor_deg,
             },
             "expected_deg": {"x_pitch": self.expected_deg[0], "y_roll": self.expected_deg[1]},
             "passes": [asdict(p) for p in self.passes],
@@ -157,7 +165,11 @@ def analyse(
             f"{sensor_name}: none of {len(sensor)} ORVS measurements is valid: the beacon was never in view"
         )
     track = make_track(att, pos, survey, sensor.t)
-    usable = valid & track.ok
+    # measurements outside the housing's field of view are not used (the thesis
+    # saw its one excursion at the edge of the calibrated view)
+    fov = np.radians(survey.fov_half_deg)
+    inside = (np.abs(sensor.angle_x) < fov) & (np.abs(sensor.angle_y) < fov)
+    usable = valid & track.ok & inside
     if not usable.any():
         raise OrvsError(
             f"{sensor_name}: {n_valid} valid measurements, but none while the log has both attitude and "
@@ -186,25 +198,38 @@ def analyse(
     k = len(passes)
 
     px0, py0, rng = predict_angles(q, p_ant, survey)
-    fit_t = fit_bias_and_drift(q, p_ant, mx, my, sx, sy, pid, k, survey, fit_bias=False)
-    fit_j = fit_bias_and_drift(q, p_ant, mx, my, sx, sy, pid, k, survey, fit_bias=True)
-    pxt, pyt, _ = predict_angles(q, p_ant, survey, fit_t.offsets[pid])
-    pxj, pyj, _ = predict_angles(q, p_ant, survey, fit_j.offsets[pid])
-
     jac = position_jacobian(q, p_ant, survey)  # (n, 2, 3) rad/m
     jn = np.linalg.norm(jac, axis=2)  # worst-direction sensitivity, (n, 2)
     dur = np.array([p.duration for p in passes])[pid]
-    g_fixed = jn * (survey.gps_drift_rate_mps * dur)[:, None]
-    # estimated: the fitted offset's uncertainty through the geometry, plus the
-    # drift during half the pass on top of the pass-centred offset only if no drift rate given
+    # the GPS keeps drifting within a pass (drift rate x time from the pass
+    # centre, through the geometry): an error the per-pass offset cannot take
+    # out, so it weighs the fit (without it the fit reads bias from that drift)
+    mid = np.array([(p.t0 + p.t1) / 2 for p in passes])[pid]
+    wander = jn * (survey.gps_drift_rate_mps * np.abs(t - mid))[:, None]
+    fsx, fsy = np.hypot(sx, wander[:, 0]), np.hypot(sy, wander[:, 1])
+    fit_t = fit_bias_and_drift(q, p_ant, mx, my, fsx, fsy, pid, k, survey, fit_bias=False)
+    fit_j = fit_bias_and_drift(q, p_ant, mx, my, fsx, fsy, pid, k, survey, fit_bias=True)
+    drifting = survey.gps_drift_rate_mps > 0
+    if drifting:
+        pxt, pyt, _ = predict_angles(q, p_ant, survey, fit_t.offsets[pid])
+    else:  # a GPS that does not drift (RTK): no per-pass drift to remove
+        pxt, pyt = px0, py0
+        fit_t.offsets[:] = 0.0
+    pxj, pyj, _ = predict_angles(q, p_ant, survey, fit_j.offsets[pid])
+
+    g_drift = jn * (survey.gps_drift_rate_mps * dur)[:, None]  # the thesis's fixed band
+    g_abs = jn * (2.0 * survey.gps_offset_sigma_m)  # GPS absolute error (2-sigma of its grade)
+    g_thesis = g_drift if drifting else g_abs
+    g_raw = g_drift + g_abs
+    # estimated: 2-sigma of the fitted offsets through the geometry
     osig = fit_j.offset_sigma[pid]
-    g_est = np.sqrt(np.einsum("nak,nk->na", jac**2, osig**2))
+    g_est = 2.0 * np.sqrt(np.einsum("nak,nk->na", jac**2, osig**2))
     lb = link_budget_sigma(survey, rng)
 
     pred = {"raw": (px0, py0), "thesis": (pxt, pyt), "estimated": (pxj, pyj)}
     band = {
-        "raw": (g_fixed[:, 0], g_fixed[:, 1]),
-        "thesis": (g_fixed[:, 0], g_fixed[:, 1]),
+        "raw": (g_raw[:, 0], g_raw[:, 1]),
+        "thesis": (g_thesis[:, 0], g_thesis[:, 1]),
         "estimated": (g_est[:, 0], g_est[:, 1]),
     }
     exp_x, exp_y = survey.expected_pitch_deg, survey.expected_roll_deg

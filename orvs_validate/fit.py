@@ -39,9 +39,42 @@ class FitResult:
     fit_bias: bool
     success: bool
     message: str
+    floor_deg: float = 0.0
 
 
 def fit_bias_and_drift(
+    q: ArrayF,
+    p_ant: ArrayF,
+    ax: ArrayF,
+    ay: ArrayF,
+    sx: ArrayF,
+    sy: ArrayF,
+    pass_id: npt.NDArray[np.int64],
+    n_pass: int,
+    survey: Survey,
+    fit_bias: bool = True,
+    fit_offsets: bool = True,
+) -> FitResult:
+    """Fit twice: first with an error floor of 0.02 deg added to the sensor
+    sigmas, then with the floor scaled so the reduced chi-square is about 1.
+    The floor stands for what the model lacks (the attitude estimate's own
+    noise and wander): without it the fit trusts tiny SNR-based sigmas and
+    reads the bias from the few-percent curvature difference between an offset
+    and a bias, which that noise corrupts."""
+    f0 = np.radians(0.02)
+    args = (q, p_ant, ax, ay)
+    r0 = _fit(
+        *args, np.hypot(sx, f0), np.hypot(sy, f0), pass_id, n_pass, survey, fit_bias, fit_offsets
+    )
+    f1 = f0 * np.sqrt(max(r0.chi2_red, 1.0))
+    r1 = _fit(
+        *args, np.hypot(sx, f1), np.hypot(sy, f1), pass_id, n_pass, survey, fit_bias, fit_offsets
+    )
+    r1.floor_deg = float(np.degrees(f1))
+    return r1
+
+
+def _fit(
     q: ArrayF,
     p_ant: ArrayF,
     ax: ArrayF,

@@ -100,8 +100,9 @@ class SensorSeries:
 
         return (self.status & invalid_mask()) == 0
 
-    def subset(self, idx: npt.ArrayLike) -> SensorSeries:
-        idx = np.asarray(idx)
+    def subset(self, idx: npt.ArrayLike | slice) -> SensorSeries:
+        if not isinstance(idx, slice):
+            idx = np.asarray(idx)
         return SensorSeries(
             t=self.t[idx],
             seq=self.seq[idx],

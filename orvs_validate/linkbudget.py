@@ -44,38 +44,21 @@ def beacon(survey: Survey) -> Any:
 
 
 def power_density(survey: Survey, range_m: ArrayF) -> ArrayF:
-    """Beacon power density (W/m^2) at the aperture at ``range_m``; nan if the
-    link budget is unavailable."""
-    try:
-        from link_budget import analytic
-    except ImportError:
-        return np.full(np.shape(range_m), np.nan)
-    b = beacon(survey)
-    return np.array(
-        [float(analytic.power_density(b, float(r))) for r in np.ravel(range_m)]
-    ).reshape(np.shape(range_m))
+    """Beacon power density (W/m^2, before the filter) at ``range_m`` (Eq. 6.10)."""
+    from link_budget import analytic
+
+    return np.asarray(analytic.power_density(beacon(survey), np.asarray(range_m, float)), float)
 
 
 def link_budget_sigma(survey: Survey, range_m: ArrayF) -> ArrayF:
-    """Predicted angle 1-sigma (rad) at ``range_m`` (evaluated on a coarse
-    range grid and interpolated: it is smooth in range); nan if unavailable."""
+    """Predicted on-axis angle 1-sigma (rad) at ``range_m`` (Eqs. 6.7 - 6.10,
+    with the filter loss); nan if the link budget is unavailable."""
     rng = np.asarray(range_m, float)
     try:
         from link_budget import analytic
     except ImportError:
         return np.full(rng.shape, np.nan)
-    fin = np.isfinite(rng)
-    if not fin.any():
-        return np.full(rng.shape, np.nan)
-    grid = np.geomspace(max(np.min(rng[fin]), 0.5), max(np.max(rng[fin]), 1.0) * 1.001, 40)
-    fe = _frontend()
-    b = beacon(survey)
-    sig = np.array(
-        [
-            float(analytic.angle_sigma_rad(fe, float(analytic.power_density(b, float(r)))))
-            for r in grid
-        ]
-    )
     out = np.full(rng.shape, np.nan)
-    out[fin] = np.interp(rng[fin], grid, sig)
+    fin = np.isfinite(rng) & (rng > 0)
+    out[fin] = analytic.angle_sigma_rad(_frontend(), power_density(survey, rng[fin]))
     return out

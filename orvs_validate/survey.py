@@ -208,26 +208,3 @@ def load_survey(path: str | Path) -> Survey:
         fov_half_deg=float(ps["fov_half_deg"]),
         raw=vals,
     )
-
-
-def survey_toml(
-    lat_deg: float,
-    lon_deg: float,
-    height_m: float,
-    *,
-    model: str = "A",
-    drift_rate_mps: float = 0.4,
-    latency_s: float = 0.1,
-    offset_sigma_m: float = 5.0,
-    expected_roll_deg: float = 0.35,
-    expected_pitch_deg: float = 0.55,
-) -> str:
-    """A survey file's text (used by the synthetic flights)."""
-    return (
-        "# survey of a validation flight (see orvs_validate/survey.py)\n"
-        f"[beacon]\nlat_deg = {lat_deg:.9f}\nlon_deg = {lon_deg:.9f}\nheight_m = {height_m:.3f}\n"
-        f'model = "{model}"\n\n'
-        "[mounting]\nrpy_deg = [0.0, 0.0, 0.0]\nlever_arm_m = [0.0, 0.0, 0.0]\ngps_antenna_m = [0.0, 0.0, 0.0]\n\n"
-        f"[expected]\nroll_deg = {expected_roll_deg}\npitch_deg = {expected_pitch_deg}\nyaw_deg = 0.58\n\n"
-        f"[gps]\ndrift_rate_mps = {drift_rate_mps}\nlatency_s = {latency_s}\noffset_sigma_m = {offset_sigma_m}\n"
-    )

@@ -1,0 +1,72 @@
+"""``orvs sim flight``: write a synthetic validation flight (see simulate.py)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "flight",
+        help="synthetic validation flight: real .tlog(s), survey.toml and the truth",
+        description="Circuits or straight passes over a beacon in Dryden turbulence, with an attitude "
+        "estimate of known error, GPS with latency and drift (or RTK-grade), and the beacon sensor "
+        "(link-budget front end through the firmware core). Validate with `orvs validate run`.",
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--duration", type=float, default=600.0, help="flight time (s)")
+    p.add_argument("--pattern", choices=("passes", "circuits"), default="passes")
+    p.add_argument("--altitude", type=float, default=40.0, help="height above the beacon (m)")
+    p.add_argument("--wind", type=float, default=3.0, help="mean wind (m/s), sets the turbulence")
+    p.add_argument("--gps", choices=("thesis", "rtk"), default="thesis", help="GPS grade")
+    p.add_argument(
+        "--sensor", choices=("core", "analytic"), default="core", help="beacon sensor model"
+    )
+    p.add_argument("--bias-roll", type=float, default=0.3, help="attitude-estimate roll bias (deg)")
+    p.add_argument(
+        "--bias-pitch", type=float, default=-0.2, help="attitude-estimate pitch bias (deg)"
+    )
+    p.add_argument(
+        "--separate-sensor",
+        action="store_true",
+        help="also write sensor.tlog on the sensor's own clock",
+    )
+    p.add_argument("--clock-offset", type=float, default=1.37, help="sensor clock offset (s)")
+    p.add_argument("--clock-drift-ppm", type=float, default=50.0, help="sensor clock drift (ppm)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_flight)
+
+
+def _flight(args: argparse.Namespace) -> int:
+    from orvs_sim.flight.estimate import AttitudeErrorModel
+    from orvs_sim.flight.simulate import FlightConfig, simulate_flight
+
+    cfg = FlightConfig(
+        duration_s=args.duration,
+        pattern=args.pattern,
+        altitude_m=args.altitude,
+        wind_mps=args.wind,
+        gps=args.gps,
+        sensor_model=args.sensor,
+        attitude_error=AttitudeErrorModel(
+            bias_roll_deg=args.bias_roll, bias_pitch_deg=args.bias_pitch
+        ),
+        separate_sensor=args.separate_sensor,
+        clock_offset_s=args.clock_offset,
+        clock_drift_ppm=args.clock_drift_ppm,
+        seed=args.seed,
+    )
+    meta = simulate_flight(cfg, args.out, progress=sys.stderr.isatty())
+    if args.json:
+        print(json.dumps(meta, indent=1))
+    else:
+        print(
+            f"{meta['n_valid']} valid of {meta['n_measurements']} measurements, {meta['n_messages']} messages"
+        )
+        for k, v in meta["paths"].items():
+            print(f"{k}: {v}")
+    return 0

@@ -1,0 +1,313 @@
+"""A synthetic validation flight, written as the real thing would be.
+
+Truth from :func:`orvs_sim.aircraft.simulate_truth` (circuits or straight
+passes over the beacon in Dryden turbulence), inertial/magnetic/GPS data from
+:func:`orvs_sim.aircraft.sensors.simulate_sensors` (GPS with latency and a
+random-walk drift, or RTK-grade), an attitude estimate with a known error
+(:mod:`orvs_sim.flight.estimate`) and the beacon sensor
+(:mod:`orvs_sim.flight.sensor`). Outputs in ``out``:
+
+- ``flight.tlog``: autopilot + sensor on one clock (shared-clock case);
+- ``sensor.tlog`` (``separate_sensor``): the sensor's messages alone on its own
+  clock, ``t_autopilot = offset + (1 + drift_ppm 1e-6) t_sensor``;
+- ``survey.toml``: the beacon's WGS84 position and the GPS settings;
+- ``truth.npz`` + ``truth.json``: true attitude and position, the injected
+  errors, the clock parameters and the attitude-induced angle error at each
+  measurement (what a perfect sensor and GPS would see) for the tests.
+
+The autopilot clock starts ``boot_s`` before the truth's t = 0.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orvs import geometry
+from orvs_sim.flight.estimate import AttitudeErrorModel, attitude_estimate
+
+GPS_GRADES = {
+    # pos sigma h/v (m), vel sigma h/v (m/s), random-walk drift (m/s rms rate)
+    "rtk": dict(
+        gps_pos_sigma_h=0.02,
+        gps_pos_sigma_v=0.02,
+        gps_vel_sigma_h=0.02,
+        gps_vel_sigma_v=0.02,
+        gps_drift_mps=0.0,
+    ),
+    "thesis": dict(
+        gps_pos_sigma_h=0.05,
+        gps_pos_sigma_v=0.1,
+        gps_vel_sigma_h=0.05,
+        gps_vel_sigma_v=0.1,
+        gps_drift_mps=0.2,
+    ),
+}
+
+
+@dataclass
+class FlightConfig:
+    duration_s: float = 240.0
+    pattern: str = "passes"
+    altitude_m: float = 40.0
+    wind_mps: float = 3.0
+    speed_mps: float = 12.0
+    seed: int = 1
+    gps: str = "thesis"  # "rtk" or "thesis"
+    gps_latency_s: float = 0.1
+    attitude_error: AttitudeErrorModel = field(default_factory=AttitudeErrorModel)
+    sensor_model: str = "core"  # "core" (front end + C core) or "analytic"
+    beacon: str = "A"
+    imu_rate_hz: float = 200.0
+    attitude_rate_hz: float = 50.0
+    gps_rate_hz: float = 5.0
+    sensor_rate_hz: float = 50.0
+    fov_half_deg: float = 12.0
+    shared_sensor: bool = True  # ORVS messages in flight.tlog
+    separate_sensor: bool = False  # and/or in sensor.tlog on the sensor's own clock
+    clock_offset_s: float = 1.37
+    clock_drift_ppm: float = 50.0
+    boot_s: float = 30.0
+    lat0_deg: float = 40.0105
+    lon0_deg: float = -105.2437
+    h0_m: float = 1650.0
+
+
+def simulate_flight(cfg: FlightConfig, out: str | Path, progress: bool = False) -> dict[str, Any]:
+    from orvs_sim.aircraft import TruthConfig, simulate_truth
+    from orvs_sim.aircraft.sensors import SensorConfig, simulate_sensors
+    from orvs_sim.flight import sensor as sensor_mod
+    from orvs_sim.flight.writer import Stream, encoders, sensor_streams, write_tlog
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    truth = simulate_truth(
+        TruthConfig(
+            duration_s=cfg.duration_s,
+            wind_mps=cfg.wind_mps,
+            pattern=cfg.pattern,
+            altitude_m=cfg.altitude_m,
+            speed_mps=cfg.speed_mps,
+            seed=cfg.seed,
+        ),
+        rate_hz=cfg.imu_rate_hz,
+    )
+    sc = SensorConfig(
+        imu_rate_hz=cfg.imu_rate_hz,
+        mag_rate_hz=cfg.imu_rate_hz,
+        gps_rate_hz=cfg.gps_rate_hz,
+        gps_latency_s=cfg.gps_latency_s,
+        **GPS_GRADES[cfg.gps],
+    )
+    sens = simulate_sensors(truth, sc, seed=cfg.seed + 1)
+    q_est, err = attitude_estimate(truth.t, truth.q_nb, cfg.attitude_error, seed=cfg.seed + 2)
+
+    # beacon sensor at its rate, on the truth grid
+    step = round(cfg.imu_rate_hz / cfg.sensor_rate_hz)
+    si = np.arange(0, len(truth.t), step)
+    beacon_ned = np.zeros(3)
+    ax, ay, rng_m, uz = sensor_mod.true_direction(
+        truth.q_nb[si], truth.pos_ned[si], beacon_ned, geometry.R_BS_DOWN
+    )
+    if cfg.sensor_model == "core":
+        f = sensor_mod.core_sensor(
+            truth.t[si], ax, ay, rng_m, uz, cfg.beacon, cfg.seed + 3, progress
+        )
+        t_meas = f.pop("time")
+    else:
+        f = sensor_mod.analytic_sensor(
+            ax, ay, rng_m, uz, cfg.beacon, cfg.fov_half_deg, cfg.seed + 3
+        )
+        t_meas = truth.t[si]
+    # attitude-induced angle error a perfect sensor and GPS would see
+    ex, ey, _r, _u = sensor_mod.true_direction(
+        q_est[si], truth.pos_ned[si], beacon_ned, geometry.R_BS_DOWN
+    )
+
+    mod, ap, sn = encoders()
+    boot = cfg.boot_s
+    att_i = np.arange(0, len(truth.t), round(cfg.imu_rate_hz / cfg.attitude_rate_hz))
+    lat, lon, alt = _geodetic(sens.gps_pos, cfg)
+    t_att = truth.t[att_i] + boot
+    t_imu = sens.imu_t + boot
+    t_gps = sens.gps_t + boot
+    om = truth.omega_b
+
+    def att_msg(i: int) -> object:
+        k = att_i[i]
+        q = q_est[k]
+        return mod.MAVLink_attitude_quaternion_message(
+            round(t_att[i] * 1e3),
+            *map(float, q),
+            float(om[k, 0]),
+            float(om[k, 1]),
+            float(om[k, 2]),
+            [0.0] * 4,
+        )
+
+    mag_i = np.clip(np.searchsorted(sens.mag_t, sens.imu_t), 0, len(sens.mag_t) - 1)
+
+    def imu_msg(i: int) -> object:
+        a, g, m = sens.accel[i], sens.gyro[i], sens.mag[mag_i[i]]
+        return mod.MAVLink_highres_imu_message(
+            round(t_imu[i] * 1e6),
+            *map(float, a),
+            *map(float, g),
+            *map(float, m),
+            0.0,
+            0.0,
+            0.0,
+            20.0,
+            0x1FF,
+            0,
+        )
+
+    vel = sens.gps_vel
+    fix = 6 if cfg.gps == "rtk" else 3
+
+    def gps_msg(i: int) -> object:
+        vn, ve = float(vel[i, 0]), float(vel[i, 1])
+        cog = (math.degrees(math.atan2(ve, vn)) + 360.0) % 360.0
+        return mod.MAVLink_gps_raw_int_message(
+            round(t_gps[i] * 1e6), fix, round(lat[i] * 1e7), round(lon[i] * 1e7),
+            round(alt[i] * 1e3), 80, 120, round(math.hypot(vn, ve) * 100), round(cog * 100) % 36000, 14,
+        )  # fmt: skip
+
+    def gpi_msg(i: int) -> object:
+        return mod.MAVLink_global_position_int_message(
+            round(t_gps[i] * 1e3), round(lat[i] * 1e7), round(lon[i] * 1e7),
+            round(alt[i] * 1e3), round((alt[i] - cfg.h0_m) * 1e3),
+            *(round(v * 100) for v in vel[i]), 65535,
+        )  # fmt: skip
+
+    t_hb = np.arange(0.0, truth.t[-1], 1.0) + boot
+
+    def hb_msg(i: int) -> object:
+        return mod.MAVLink_heartbeat_message(1, 3, 209, 10, 4, 3)
+
+    streams = [
+        Stream(t_hb, hb_msg, ap),
+        Stream(t_att, att_msg, ap),
+        Stream(t_imu, imu_msg, ap),
+        Stream(t_gps, gps_msg, ap),
+        Stream(t_gps, gpi_msg, ap),
+    ]
+    t_ap_meas = t_meas + boot
+    if cfg.shared_sensor:
+        streams += sensor_streams(mod, sn, t_ap_meas, np.round(t_ap_meas * 1e6).astype(np.int64), f)
+    paths = {"tlog": out / "flight.tlog", "survey": out / "survey.toml", "truth": out / "truth.npz"}
+    n_msgs = write_tlog(paths["tlog"], streams)
+    if cfg.separate_sensor:
+        t_s = (t_ap_meas - cfg.clock_offset_s) / (1 + cfg.clock_drift_ppm * 1e-6)
+        paths["sensor_tlog"] = out / "sensor.tlog"
+        write_tlog(
+            paths["sensor_tlog"],
+            sensor_streams(mod, sn, t_s, np.round(t_s * 1e6).astype(np.int64), f),
+            epoch_s=1_773_100_000.0,
+        )
+
+    grade = cfg.gps
+    paths["survey"].write_text(
+        survey_toml(
+            cfg.lat0_deg, cfg.lon0_deg, cfg.h0_m, model=cfg.beacon,
+            drift_rate_mps=0.4 if grade == "thesis" else 0.0,
+            latency_s=cfg.gps_latency_s,
+            offset_sigma_m=5.0 if grade == "thesis" else 0.02,
+        )
+    )  # fmt: skip
+    valid = (f["status"].astype(np.int64) & _invalid_mask()) == 0
+    np.savez_compressed(
+        paths["truth"],
+        t_meas=t_ap_meas,
+        valid=valid,
+        true_angle_x=ax,
+        true_angle_y=ay,
+        att_err_angle_x=ex - ax,
+        att_err_angle_y=ey - ay,
+        range_m=rng_m,
+        t_truth=truth.t[att_i] + boot,
+        pos_ned=truth.pos_ned[att_i],
+        q_true=truth.q_nb[att_i],
+        q_est=q_est[att_i],
+        euler_err=err[att_i],
+        gps_t=t_gps,
+        gps_err_ned=sens.gps_pos
+        - np.stack(
+            [
+                np.interp(sens.gps_t - cfg.gps_latency_s, truth.t, truth.pos_ned[:, k])
+                for k in range(3)
+            ],
+            -1,
+        ),
+    )
+    meta = {
+        "config": _jsonable(asdict(cfg)),
+        "bias_roll_deg": cfg.attitude_error.bias_roll_deg,
+        "bias_pitch_deg": cfg.attitude_error.bias_pitch_deg,
+        "clock_offset_s": cfg.clock_offset_s,
+        "clock_drift_ppm": cfg.clock_drift_ppm,
+        "n_messages": n_msgs,
+        "n_measurements": len(t_meas),
+        "n_valid": int(valid.sum()),
+        "max_att_err_angle_deg": float(
+            np.degrees(np.max(np.abs(np.concatenate([(ex - ax)[valid], (ey - ay)[valid]]))))
+            if valid.any()
+            else float("nan")
+        ),
+        "paths": {k: str(v) for k, v in paths.items()},
+    }
+    (out / "truth.json").write_text(json.dumps(meta, indent=1))
+    return meta
+
+
+def _invalid_mask() -> int:
+    """The firmware's ORVS_ST_INVALID_MASK (through the core binding); without
+    the built binding every status bit counts as invalid."""
+    try:
+        from orvs import dsp
+
+        return int(dsp.INVALID_MASK)
+    except Exception:
+        return 0xFFFFFFFF
+
+
+def survey_toml(
+    lat_deg: float,
+    lon_deg: float,
+    height_m: float,
+    *,
+    model: str,
+    drift_rate_mps: float,
+    latency_s: float,
+    offset_sigma_m: float,
+) -> str:
+    """The flight's survey file, in the format orvs_validate/survey.py documents."""
+    return (
+        "# survey of a synthetic validation flight (format: orvs_validate/survey.py)\n"
+        f'[beacon]\nlat_deg = {lat_deg:.9f}\nlon_deg = {lon_deg:.9f}\nheight_m = {height_m:.3f}\nmodel = "{model}"\n\n'
+        "[mounting]\nrpy_deg = [0.0, 0.0, 0.0]\nlever_arm_m = [0.0, 0.0, 0.0]\ngps_antenna_m = [0.0, 0.0, 0.0]\n\n"
+        "[expected]\nroll_deg = 0.35\npitch_deg = 0.55\nyaw_deg = 0.58\n\n"
+        f"[gps]\ndrift_rate_mps = {drift_rate_mps}\nlatency_s = {latency_s}\noffset_sigma_m = {offset_sigma_m}\n"
+    )
+
+
+def _geodetic(p_ned: np.ndarray, cfg: FlightConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    import pymap3d
+
+    lat, lon, h = pymap3d.ned2geodetic(
+        p_ned[:, 0], p_ned[:, 1], p_ned[:, 2], cfg.lat0_deg, cfg.lon0_deg, cfg.h0_m
+    )
+    return np.asarray(lat), np.asarray(lon), np.asarray(h)
+
+
+def _jsonable(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _jsonable(v) for k, v in d.items()}
+    if isinstance(d, list | tuple):
+        return [_jsonable(v) for v in d]
+    return d

@@ -1,0 +1,333 @@
+"""``orvs ahrs``: the reference attitude estimator (run), magnetometer
+calibration (magcal) and the Table 4.3 Monte Carlo bench (bench)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orvs.errors import OrvsError
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "run",
+        help="run the 7-state EKF on a log (or a simulated flight) and report consistency",
+        description="Run the reference attitude EKF (thesis 4.2, 7.3) on an autopilot log's raw "
+        "IMU/magnetometer/GPS, or on a simulated flight (--sim) where the error against truth is known.",
+    )
+    p.add_argument("log", nargs="?", help="ArduPilot .bin, MAVLink .tlog or PX4 .ulg")
+    p.add_argument("--sim", action="store_true", help="simulate a flight instead of reading a log")
+    p.add_argument("--wind", type=float, default=6.0, help="(sim) mean wind, m/s")
+    p.add_argument("--duration", type=float, default=120.0, help="(sim) seconds")
+    p.add_argument("--pattern", default="passes", choices=("circuits", "passes", "legs"))
+    p.add_argument("--speed", type=float, default=12.0, help="(sim) airspeed, m/s")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--config", help="EKF tuning TOML (default: orvs_validate/ahrs/default.toml)")
+    p.add_argument("--accel-model", choices=("gps_differenced", "rotation_rate"))
+    p.add_argument("--beacon", action="store_true", help="use the beacon sensor as an observation")
+    p.add_argument(
+        "--survey", help="(log) survey TOML: NED origin, latency, mounting; needed for --beacon"
+    )
+    p.add_argument(
+        "--skip", type=float, default=30.0, help="seconds excluded from statistics (convergence)"
+    )
+    p.add_argument("--out", help="folder for result.npz, summary.json and figures")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_run)
+
+    m = sub.add_parser(
+        "magcal",
+        help="3- and 12-coefficient magnetometer calibration (thesis 7.1.2)",
+        description="Magnetometer calibration from a log's MAG series or an .npz with 'mag' (n, 3) "
+        "gauss [and 't', 'accel'], with the field magnitude before/after (Fig. 7.2/7.3).",
+    )
+    m.add_argument("input", help="log (.bin/.tlog/.ulg) or .npz")
+    m.add_argument(
+        "--field-gauss", type=float, help="local field magnitude (default: from the data)"
+    )
+    m.add_argument(
+        "--every",
+        type=float,
+        default=0.5,
+        help="use one sample per this many seconds (thesis: 0.5)",
+    )
+    m.add_argument("--out", help="folder for magcal.png and magcal.json")
+    m.add_argument("--json", action="store_true")
+    m.set_defaults(func=cmd_magcal)
+
+    b = sub.add_parser(
+        "bench",
+        help="Monte Carlo of Table 4.3 (and the beacon observation)",
+        description="Monte Carlo over simulated flights at several winds: roll/pitch RMS for the GPS-"
+        "differenced, rotation-rate and beacon-aided filters beside the thesis's Table 4.3.",
+    )
+    b.add_argument("--runs", type=int, default=20)
+    b.add_argument("--winds", default="3,6,12", help="comma-separated m/s")
+    b.add_argument("--duration", type=float, default=150.0, help="seconds per flight")
+    b.add_argument("--skip", type=float, default=30.0, help="seconds excluded (convergence)")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--workers", type=int, default=2)
+    b.add_argument(
+        "--beacon-gps-sigma",
+        type=float,
+        default=0.02,
+        help="GPS position 1-sigma (m) in beacon runs",
+    )
+    b.add_argument("--checkpoint", help="JSON-lines file: finished runs are kept and resumed")
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(func=cmd_bench)
+
+
+def _finite(x: Any) -> Any:
+    """JSON-safe: NaN/inf to None, numpy to Python."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _write_json(obj: Any, path: Path) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(_finite(obj), indent=2))
+    os.replace(tmp, path)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from orvs_validate.ahrs.bench import attitude_errors_deg
+    from orvs_validate.ahrs.config import load_config
+    from orvs_validate.ahrs.consistency import all_consistency
+    from orvs_validate.ahrs.ekf import run_ekf
+
+    cfg = load_config(args.config)
+    if args.accel_model:
+        cfg = cfg.with_accel_model(args.accel_model)
+    truth = None
+    if args.sim:
+        from orvs_sim.aircraft import TruthConfig, simulate_beacon, simulate_sensors, simulate_truth
+        from orvs_validate.ahrs.inputs import from_sensor_data
+
+        truth = simulate_truth(
+            TruthConfig(
+                duration_s=args.duration,
+                wind_mps=args.wind,
+                pattern=args.pattern,
+                speed_mps=args.speed,
+                seed=args.seed,
+            )
+        )
+        sd = simulate_sensors(truth, seed=args.seed + 1)
+        bm = simulate_beacon(truth, seed=args.seed + 2) if args.beacon else None
+        res = run_ekf(
+            from_sensor_data(sd, bm, truth.config.beacon_ned),
+            cfg,
+            use_beacon=args.beacon,
+            progress=not args.json,
+        )
+        source = f"simulation ({args.pattern}, wind {args.wind} m/s, {args.duration} s)"
+    else:
+        if not args.log:
+            raise OrvsError("ahrs run: give a log file or --sim")
+        from orvs_validate.ahrs.reference import reference_result
+        from orvs_validate.readers import read_log
+
+        survey = None
+        if args.survey:
+            from orvs_validate.survey import load_survey
+
+            survey = load_survey(args.survey)
+        log = read_log(args.log, progress=not args.json)
+        res = reference_result(log, cfg, args.beacon, survey, progress=not args.json)
+        source = str(args.log)
+
+    t_min = float(res.t[0]) + args.skip
+    stats = {k: v.to_dict() for k, v in all_consistency(res, t_min).items()}
+    summary: dict[str, Any] = {
+        "source": source,
+        "accel_model": res.accel_model,
+        "beacon": res.use_beacon,
+        "samples": len(res.t),
+        "t_span_s": [float(res.t[0]), float(res.t[-1])],
+        "consistency": stats,
+        "diverged": res.diverged,
+        "flags": [
+            {"t0": f.t0, "t1": f.t1, "kind": f.kind, "message": f.message} for f in res.flags
+        ],
+        "notes": res.notes,
+    }
+    err = None
+    if truth is not None:
+        err = attitude_errors_deg(res.q, truth.q_nb[np.searchsorted(truth.t, res.t)])
+        sel = res.t >= t_min
+        rms = np.sqrt(np.mean(err[sel] ** 2, axis=0))
+        sig = np.degrees(
+            np.sqrt(np.median(np.diagonal(res.att_cov, axis1=1, axis2=2)[sel], axis=0))
+        )
+        summary["error_rms_deg"] = {"roll": rms[0], "pitch": rms[1], "yaw": rms[2]}
+        summary["predicted_sigma_deg"] = {"roll": sig[0], "pitch": sig[1], "yaw": sig[2]}
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        from orvs_validate.ahrs.plots import plot_errors, plot_innovations
+
+        figs = [str(p) for p in plot_innovations(res, out)]
+        if err is not None:
+            sd_deg = np.degrees(np.sqrt(np.diagonal(res.att_cov, axis1=1, axis2=2)))
+            figs.append(str(plot_errors(res.t, err, sd_deg, out)))
+        tmp = out / "result.tmp.npz"
+        np.savez_compressed(tmp, t=res.t, q=res.q, att_cov=res.att_cov, bias=res.bias)
+        os.replace(tmp, out / "result.npz")
+        summary["files"] = [*figs, str(out / "result.npz"), str(out / "summary.json")]
+        _write_json(summary, out / "summary.json")
+    if args.json:
+        print(json.dumps(_finite(summary), indent=2))
+    else:
+        print(
+            f"{source}: {len(res.t)} IMU samples, accel model {res.accel_model}, beacon {res.use_beacon}"
+        )
+        for name, st in stats.items():
+            print(
+                f"  {name:<7} n={st['n']:<7} NIS mean {st['nis_mean']:.2f} (dof {st['dof']}), windows in 95 % bounds "
+                f"{100 * st['nis_window_fraction_in_bounds']:.0f} %, white {st['white']}, mean {np.round(st['mean'], 4).tolist()}, "
+                f"std {np.round(st['std'], 4).tolist()}"
+            )
+        if "error_rms_deg" in summary:
+            e = summary["error_rms_deg"]
+            print(
+                f"  error vs truth (RMS after {args.skip:g} s): roll {e['roll']:.3f}, pitch {e['pitch']:.3f}, yaw {e['yaw']:.3f} deg"
+            )
+        kinds: dict[str, int] = {}
+        for f in res.flags:
+            kinds[f.kind] = kinds.get(f.kind, 0) + 1
+        if kinds:
+            print("  flags: " + ", ".join(f"{k} x{v}" for k, v in kinds.items()))
+        for n in res.notes:
+            print(f"  note: {n}")
+        if res.diverged:
+            print("  WARNING: divergence or gross inconsistency flagged (see flags)")
+    return 0
+
+
+def _load_mag(path: str, every: float) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    p = Path(path)
+    if not p.exists():
+        raise OrvsError(f"{p}: no such file")
+    t = accel = None
+    if p.suffix == ".npz":
+        try:
+            d = np.load(p)
+        except Exception as exc:
+            raise OrvsError(f"{p}: not a readable .npz ({exc})") from None
+        if "mag" not in d:
+            raise OrvsError(
+                f"{p}: expected an array 'mag' (n, 3) in gauss; have {', '.join(d.files) or 'none'}"
+            )
+        mag = np.asarray(d["mag"], float)
+        t = np.asarray(d["t"], float) if "t" in d else None
+        accel = np.asarray(d["accel"], float) if "accel" in d else None
+        if accel is not None and len(accel) != len(mag):
+            raise OrvsError(f"{p}: 'accel' has {len(accel)} rows but 'mag' {len(mag)}")
+    else:
+        from orvs_validate.readers import read_log
+
+        log = read_log(p, progress=False)
+        if not log.mag:
+            raise OrvsError(f"{p}: log has no magnetometer series")
+        s = next(iter(log.mag.values()))
+        mag, t = s.field, s.t
+        if log.imu:
+            imu = next(iter(log.imu.values()))
+            accel = np.stack([np.interp(t, imu.t, imu.accel[:, i]) for i in range(3)], axis=-1)
+    if mag.ndim != 2 or mag.shape[1] != 3:
+        raise OrvsError(f"{p}: 'mag' must have shape (n, 3), got {mag.shape}")
+    if t is not None and every > 0 and len(t) > 1:
+        keep = np.r_[True, np.diff(np.floor((t - t[0]) / every)) > 0]
+        mag, t = mag[keep], t[keep]
+        accel = None if accel is None else accel[keep]
+    return mag, t, accel
+
+
+def cmd_magcal(args: argparse.Namespace) -> int:
+    from orvs_validate.ahrs.magcal import calibrate_3, calibrate_12, diversity, plot_magnitude
+
+    mag, t, accel = _load_mag(args.input, args.every)
+    c3 = calibrate_3(mag, what=args.input)
+    c12 = calibrate_12(mag, field_gauss=args.field_gauss, what=args.input)
+    div = diversity(mag, accel)
+    out: dict[str, Any] = {
+        "input": args.input,
+        "samples": len(mag),
+        "three": c3.to_dict(),
+        "twelve": c12.to_dict(),
+        "direction_eig_min": div.direction_eig_min,
+        "roll_span_deg": div.roll_span_deg,
+        "warnings": div.warnings,
+    }
+    if args.out:
+        d = Path(args.out)
+        d.mkdir(parents=True, exist_ok=True)
+        plot_magnitude(mag, [c3, c12], str(d / "magcal.png"), t, args.field_gauss)
+        _write_json(out, d / "magcal.json")
+        out["files"] = [str(d / "magcal.png"), str(d / "magcal.json")]
+    for w in div.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(_finite(out), indent=2))
+    else:
+        print(f"{args.input}: {len(mag)} samples")
+        for c in (c3, c12):
+            print(
+                f"  {c.method:>2}-coefficient: |h| std {1e3 * c.magnitude_std_before:.2f} -> {1e3 * c.magnitude_std_after:.3f} mG, "
+                f"b_cal {np.round(c.b_cal, 4).tolist()} G, iterations {c.iterations}, converged {c.converged}"
+            )
+        print(f"  A_cal (12) = {np.round(c12.a_cal, 4).tolist()}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from orvs_validate.ahrs.bench import BenchParams, format_table, run_bench
+
+    try:
+        winds = tuple(float(w) for w in args.winds.split(",") if w.strip())
+    except ValueError:
+        raise OrvsError(f"--winds {args.winds!r}: expected comma-separated numbers") from None
+    if args.runs < 1 or not winds:
+        raise OrvsError("--runs must be >= 1 and --winds non-empty")
+    bp = BenchParams(
+        runs=args.runs,
+        winds=winds,
+        duration_s=args.duration,
+        skip_s=args.skip,
+        seed=args.seed,
+        beacon_gps_sigma_m=args.beacon_gps_sigma,
+    )
+    import time
+
+    t0 = time.perf_counter()
+    summary = run_bench(
+        bp,
+        workers=args.workers,
+        checkpoint=Path(args.checkpoint) if args.checkpoint else None,
+        progress=True,
+    )
+    summary["elapsed_s"] = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps(_finite(summary), indent=2))
+    else:
+        print(format_table(summary))
+        print(
+            f"({args.runs} runs per case, {args.duration:g} s flights, {summary['elapsed_s']:.0f} s)"
+        )
+    return 0

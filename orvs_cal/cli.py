@@ -65,6 +65,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         plan = record.plan_of(record.read(rec_path))
     else:
         plan = _plan_from_args(args)
+    from orvs_cal.plan import check_travel
+
+    check_travel(plan)  # refused whole before any device is touched
     if args.virtual:
         with virtual_bench(
             Path(args.workdir) if args.workdir else None, args.realtime, args.seed, args.inject
@@ -115,9 +118,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
 
 def cmd_write(args: argparse.Namespace) -> int:
-    from orvs.caltable import CalTable
-
     from orvs import dsp
+    from orvs.caltable import CalTable
     from orvs_cal.sensorlink import SensorLink
     from orvs_cal.write import check_fits_sensor, write_and_verify
 

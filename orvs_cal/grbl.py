@@ -255,7 +255,7 @@ class GrblDriver:
             line = self._readline()
             if line is None:
                 if time.monotonic() > deadline:
-                    raise LinkLost(
+                    raise ReplyTimeout(
                         f"{self.port}: no answer from GRBL for {timeout_s:.1f} s ({what})"
                     )
                 continue
@@ -327,15 +327,20 @@ class GrblDriver:
         ``wait``'s time (the sensor keeps being read meanwhile)."""
         self.send("$H")
         waited = 0.0
-        while True:
-            try:
-                self._pump(lambda: not self._pending, 0.02, "homing")
-                return
-            except ReplyTimeout:
-                if waited > max_s:
-                    raise
-            self.wait(poll_s)
-            waited += poll_s
+        assert self.ser is not None
+        self.ser.timeout = 0.001  # only look at what has arrived between waits
+        try:
+            while True:
+                try:
+                    self._pump(lambda: not self._pending, 0.0, "homing")
+                    return
+                except ReplyTimeout:
+                    if waited > max_s:
+                        raise
+                self.wait(poll_s)
+                waited += poll_s
+        finally:
+            self.ser.timeout = 0.05
 
     def move_to(self, x_mm: float, y_mm: float, feed_mm_min: float) -> None:
         """Absolute machine-coordinate move (returns once GRBL has queued it)."""
@@ -354,6 +359,7 @@ class GrblDriver:
         waited = 0.0
         last = None
         still = 0.0
+        still_wall = time.monotonic()
         while True:
             st = self.status()
             if st.state == "Alarm":
@@ -363,19 +369,20 @@ class GrblDriver:
             )
             if st.state == "Idle" and at:
                 return st
-            if st.state == "Idle" and not at:
+            if st.state == "Idle" and target is not None:
                 raise OrvsError(
                     f"CNC idle at X{st.mpos[0]:.3f} Y{st.mpos[1]:.3f}, not at the target "
                     f"X{target[0]:.3f} Y{target[1]:.3f}"
-                    if target
-                    else "CNC idle"
                 )
             if last is not None and st.mpos == last and st.state == "Run":
                 still += poll_s
             else:
-                still = 0.0
+                still, still_wall = 0.0, time.monotonic()
             last = st.mpos
-            if waited > max_s or still > max(1.0, 10 * poll_s):
+            # a stall: GRBL says Run but the position has not moved for 2 s of the
+            # bench's time and of the wall clock (buffered sensor data cannot fake it)
+            stalled = still > max(2.0, 20 * poll_s) and time.monotonic() - still_wall > 2.0
+            if waited > max_s or stalled:
                 raise Stalled(
                     f"CNC stalled: state {st.state} at X{st.mpos[0]:.3f} Y{st.mpos[1]:.3f} "
                     f"after {waited:.1f} s, target not reached"

@@ -79,7 +79,11 @@ def make_table(
 def lookup(table: Any, xm: np.ndarray, ym: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Angles through the firmware's own lookup (the C core); NaN where it says
     out of range."""
-    ax, ay, st = table.lookup(np.asarray(xm, np.float32), np.asarray(ym, np.float32))
+    from orvs import dsp
+
+    ax, ay, st = dsp.caltable_lookup(
+        table.to_bytes(), np.asarray(xm, np.float32), np.asarray(ym, np.float32)
+    )
     ok = np.asarray(st) == 0
     return (
         np.where(ok, np.asarray(ax, float), math.nan),

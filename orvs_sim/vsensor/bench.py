@@ -75,23 +75,6 @@ class SensorFaults:
     at_move: list[tuple[str, int]] = field(default_factory=list)
 
 
-def _to_window(frame: Any, seq: int) -> Any:
-    from orvs import windows
-
-    if isinstance(frame, windows.Frame):
-        return frame
-    if hasattr(frame, "to_window"):
-        return frame.to_window()
-    return windows.Frame(
-        int(frame.t0_us),
-        int(getattr(frame, "seq", seq)),
-        np.asarray(frame.t_ns),
-        np.asarray(frame.value),
-        np.asarray(frame.channel),
-        int(getattr(frame, "flags", 0)),
-    )
-
-
 class VirtualSensor:
     """Frames from the model through orvs_host onto a pty."""
 
@@ -185,25 +168,34 @@ class VirtualSensor:
         except OSError:
             return 0
 
+    def _pipe_pending(self) -> int:
+        assert self.proc.stdin is not None
+        try:
+            return int.from_bytes(
+                fcntl.ioctl(self.proc.stdin.fileno(), termios.FIONREAD, b"\0\0\0\0"), "little"
+            )
+        except OSError:
+            return 0
+
     def _lockstep(self) -> None:
         """Wait until the host port's output for the last frame has been read.
-        When nobody reads (for 20 ms), run free until someone reads again."""
+        When nobody reads (for 0.5 s of wall time), run free until someone reads again."""
         if self._free:
             now = self._pending()
             if now >= self._free_level:
                 self._free_level = now
                 return
             self._free = False  # the client is reading again
-        t_end = time.monotonic() + 0.005
-        while self._pending() == 0 and time.monotonic() < t_end:
-            time.sleep(0.0001)  # the host port's answer to the frame
+        t_end = time.monotonic() + 0.05
+        while self._pipe_pending() > 0 and time.monotonic() < t_end:
+            time.sleep(0.00005)  # the host port has taken the frame (and answers it)
         last, t_last = self._pending(), time.monotonic()
         while last > 0 and not self._stop.is_set():
             time.sleep(0.0001)
             now = self._pending()
             if now != last:
                 last, t_last = now, time.monotonic()
-            elif time.monotonic() - t_last > 0.02:
+            elif time.monotonic() - t_last > 0.5:
                 self._free, self._free_level = True, now
                 return
 
@@ -220,6 +212,8 @@ class VirtualSensor:
         return scale, stopped
 
     def _run(self) -> None:
+        from orvs import windows
+
         k = 0
         while not self._stop.is_set():
             t0 = k * self.period_s
@@ -237,7 +231,7 @@ class VirtualSensor:
             frame, _ = self.core.acquire(sample_fn, round(t0 * 1e9) + 1000)
             if not stopped:
                 try:
-                    self.writer.write(_to_window(frame, k))
+                    self.writer.write(windows.Frame.from_core(frame))
                 except (BrokenPipeError, ValueError, OSError):
                     return
                 self.frames += 1

@@ -248,3 +248,38 @@ def make_table(path: Path, table_id: int = 0x5EED) -> bytes:
     t = CalTable(17, 17, -1.0, 1.0, -1.0, 1.0, cfg.fov_half_rad, table_id=table_id, nodes=nodes)
     t.save(path)
     return path.read_bytes()
+
+
+QEMU_FRAMES = 24
+QEMU_SATURATED = (5, 6, 13)
+QEMU_TABLE_ID = 0x5EED
+
+
+@pytest.fixture(scope="session")
+def arm_images(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """A private cross build (both images) with replay windows and a table for
+    the QEMU twin; its own build dir, so it never races the Makefile's build/arm."""
+    tmp = tmp_path_factory.mktemp("arm")
+    windows, table = tmp / "replay.orvw", tmp / "table.orvc"
+    make_windows(windows, QEMU_FRAMES, saturate=QEMU_SATURATED)
+    make_table(table, QEMU_TABLE_ID)
+    bdir = tmp / "build"
+    toolchain = repo / "orvs_fw" / "ports" / "stm32f4" / "toolchain-arm-none-eabi.cmake"
+    cfg = [
+        "cmake", "-S", str(repo / "orvs_fw"), "-B", str(bdir), "-G", "Ninja",
+        "-DCMAKE_BUILD_TYPE=MinSizeRel", f"-DCMAKE_TOOLCHAIN_FILE={toolchain}",
+        f"-DPython3_EXECUTABLE={sys.executable}", f"-DORVS_QEMU_WINDOWS={windows}",
+        f"-DORVS_QEMU_TABLE={table}",
+    ]  # fmt: skip
+    for cmd in (cfg, ["cmake", "--build", str(bdir)]):
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    port = bdir / "ports" / "stm32f4"
+    return {
+        "windows": windows,
+        "table": table,
+        "elf": port / "orvs_fw.elf",
+        "qemu_elf": port / "orvs_fw_qemu.elf",
+        "stack_report": port / "orvs_fw_stack_report.txt",
+        "size_report": port / "orvs_fw_size_report.txt",
+    }

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -26,24 +25,10 @@ CLOCK_FALLBACK = 1 << 9  # ORVS_ST_CLOCK_FALLBACK, orvs_fw/core/include/orvs/sta
 OVERRUN = 1 << 7  # ORVS_ST_OVERRUN
 INVALID = 0x19F  # ORVS_ST_INVALID_MASK
 QEMU = "qemu-system-arm"
-N_FRAMES = 24
-SATURATED = (5, 6, 13)  # frames whose X stage-3 pair clips: the plan moves X to stage 2
-TABLE_ID = 0x5EED
+N_FRAMES = 24  # = conftest.QEMU_FRAMES
+SATURATED = (5, 6, 13)  # = conftest.QEMU_SATURATED: X stage 3 clips, the plan moves X to stage 2
+TABLE_ID = 0x5EED  # = conftest.QEMU_TABLE_ID
 UNCALIBRATED = 1 << 5
-
-
-def build_qemu_image(repo: Path, windows: Path, table: Path, bdir: Path) -> Path:
-    toolchain = repo / "orvs_fw" / "ports" / "stm32f4" / "toolchain-arm-none-eabi.cmake"
-    cfg = [
-        "cmake", "-S", str(repo / "orvs_fw"), "-B", str(bdir), "-G", "Ninja",
-        "-DCMAKE_BUILD_TYPE=MinSizeRel", f"-DCMAKE_TOOLCHAIN_FILE={toolchain}",
-        f"-DPython3_EXECUTABLE={sys.executable}", f"-DORVS_QEMU_WINDOWS={windows}",
-        f"-DORVS_QEMU_TABLE={table}",
-    ]  # fmt: skip
-    for cmd in (cfg, ["cmake", "--build", str(bdir), "--target", "orvs_fw_qemu"]):
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
-        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    return bdir / "ports" / "stm32f4" / "orvs_fw_qemu.elf"
 
 
 def run_qemu(elf: Path, out: Path) -> subprocess.CompletedProcess[str]:
@@ -94,16 +79,15 @@ def fields(msgs: list[Any], kind: str) -> list[dict[str, Any]]:
 
 
 @pytest.fixture(scope="module")
-def runs(repo: Path, tmp_path_factory: pytest.TempPathFactory, stm32: ModuleType) -> dict[str, Any]:
+def runs(
+    tmp_path_factory: pytest.TempPathFactory, stm32: ModuleType, arm_images: dict[str, Path]
+) -> dict[str, Any]:
     assert shutil.which(QEMU), "qemu-system-arm is installed by `make apt`"
     host = paths.host_binary()
     assert host.is_file(), f"{host}: build the host port first (make host)"
     tmp = tmp_path_factory.mktemp("qemu")
-    windows = tmp / "replay.orvw"
-    stm32.make_windows(windows, N_FRAMES, saturate=SATURATED)
-    table = tmp / "table.orvc"
-    stm32.make_table(table, TABLE_ID)
-    elf = build_qemu_image(repo, windows, table, tmp / "build")
+    images = arm_images
+    windows, table, elf = images["windows"], images["table"], images["qemu_elf"]
     qemu_out = tmp / "qemu_usart2.bin"
     q = run_qemu(elf, qemu_out)
     host_out = tmp / "host.bin"

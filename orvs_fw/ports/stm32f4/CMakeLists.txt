@@ -14,13 +14,18 @@ set(ORVS_QEMU_TABLE "" CACHE FILEPATH "calibration table linked into the QEMU im
 set(ORVS_QEMU_FLASH_BUDGET_KIB 880 CACHE STRING "flash budget of the QEMU image, replay data included")
 
 set(ORVS_LD "${CMAKE_CURRENT_SOURCE_DIR}/stm32f407.ld")
-set(ORVS_PORT_SRC
+# Drivers shared by both images (compiled once); main.c and fault.c differ by
+# ORVS_QEMU (semihosting exit), the ADC source by file.
+add_library(orvs_port_drivers OBJECT
   src/startup.c src/clock.c src/timebase.c src/board.c src/usart.c src/flash_table.c
-  src/iwdg.c src/fault.c src/loop_budget.c src/main.c)
+  src/iwdg.c src/loop_budget.c)
+target_include_directories(orvs_port_drivers PRIVATE src)
+target_link_libraries(orvs_port_drivers PRIVATE orvs_app orvs_core orvs_warnings)
+set(ORVS_PORT_SRC src/fault.c src/main.c)
 
 function(orvs_firmware name)
   cmake_parse_arguments(F "" "FLASH_KIB" "SOURCES;DEFS" ${ARGN})
-  add_executable(${name} ${ORVS_PORT_SRC} ${F_SOURCES})
+  add_executable(${name} ${ORVS_PORT_SRC} ${F_SOURCES} $<TARGET_OBJECTS:orvs_port_drivers>)
   set_target_properties(${name} PROPERTIES SUFFIX ".elf")
   target_include_directories(${name} PRIVATE src)
   target_compile_definitions(${name} PRIVATE ${F_DEFS})

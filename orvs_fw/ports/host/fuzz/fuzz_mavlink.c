@@ -173,7 +173,7 @@ static void run_script(orvs_app_t *app, cursor_t *c)
             break;
         }
         case 4: { /* the whole table in chunks of a fuzzed size, maybe one out of order */
-            uint8_t chunk = (uint8_t)(take8(c) % 200u + 1u);
+            uint8_t chunk = (uint8_t)(take8(c) % 185u + 16u); /* 16..200: bounded work per input */
             uint8_t skip_at = take8(c);
             uint8_t k = 0;
             for (uint32_t off = 0; off < tsize; off += chunk, k++) {

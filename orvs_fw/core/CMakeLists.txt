@@ -27,6 +27,7 @@ add_dependencies(orvs_core orvs_board_h)
 target_include_directories(orvs_core PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/include" "${ORVS_GEN_DIR}")
 target_link_libraries(orvs_core PRIVATE orvs_warnings PUBLIC m)
 if(ORVS_FUZZ)
-  # Coverage instrumentation for the fuzzers that link the core.
-  target_compile_options(orvs_core PRIVATE -fsanitize=fuzzer-no-link,address,undefined)
+  # Coverage instrumentation for the fuzzers that link the core; -O1 as libFuzzer
+  # advises (a Debug -O0 core runs the fuzzers several times slower).
+  target_compile_options(orvs_core PRIVATE -fsanitize=fuzzer-no-link,address,undefined -O1)
 endif()

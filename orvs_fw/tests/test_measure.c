@@ -418,8 +418,61 @@ static void test_bad_buffers(void)
     }
 }
 
+static void test_frequency_tracking(void)
+{
+    for (int plan = 0; plan < 2; plan++) {
+        rig_t r;
+        rig_init(&r, plan, ORVS_EST_LOCKIN);
+        synth_scene_t sc;
+        synth_scene_init(&sc, 900, 400, 700, 300);
+        sc.noise = 10.0;
+        sc.freq_hz = 1000.0;
+        orvs_measurement_t m;
+        for (int i = 0; i < 20; i++)
+            rig_step(&r, &sc, NULL, &m);
+        CHECK(r.st.freq_locked);
+        CHECK_NEAR(m.freq_hz, 1000.0, 1.0);
+        /* the free-running beacon drifts 4 % (within the 5 % tolerance): the phase
+         * loop follows it in a few tens of frames, without a new search */
+        sc.freq_hz = 1040.0;
+        double err = 0.0;
+        for (int i = 0; i < 80; i++) {
+            rig_step(&r, &sc, NULL, &m);
+            CHECK(r.st.freq_locked || i == 0);
+            if (i >= 40)
+                err = fmax(err, fabs((double)m.freq_hz - 1040.0));
+        }
+        fprintf(stderr, "  plan %d: max |f - 1040| after settling %.2f Hz\n", plan, err);
+        CHECK(err < 1.5);
+        CHECK(!(m.status & ORVS_ST_INVALID_MASK));
+        /* a 50 ms gap between frames: the phase reference is renewed, not used */
+        r.t_ns += 50000000u;
+        rig_step(&r, &sc, NULL, &m);
+        CHECK_NEAR(m.freq_hz, 1040.0, 1.5);
+        /* signal lost: unlocked, the next signal is acquired by a search again */
+        synth_scene_t dark;
+        synth_scene_init(&dark, 0, 0, 0, 0);
+        dark.noise = 10.0;
+        /* (a noise-only frame passes SNR 3 on one axis now and then: the lock
+         * goes with the first frame where neither does) */
+        for (int i = 0; i < 10 && r.st.freq_locked; i++)
+            rig_step(&r, &dark, NULL, &m);
+        CHECK(!r.st.freq_locked);
+        sc.freq_hz = 965.0;
+        rig_step(&r, &sc, NULL, &m);
+        CHECK_NEAR(r.st.freq_hz, 965.0, 3.0);
+        /* a jump beyond the tolerance while locked (another beacon): unlocked by
+         * the phase loop's disagreement, then found again by the search */
+        sc.freq_hz = 1035.0;
+        for (int i = 0; i < 20; i++)
+            rig_step(&r, &sc, NULL, &m);
+        CHECK_NEAR(m.freq_hz, 1035.0, 1.5);
+    }
+}
+
 int main(void)
 {
+    RUN(test_frequency_tracking);
     RUN(test_clean_simultaneous_lockin);
     RUN(test_sigma_matches_scatter);
     RUN(test_stage_switching_simultaneous);

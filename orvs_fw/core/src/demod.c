@@ -416,6 +416,9 @@ static void lockin_core(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float
         out->amp[0] = pa * k;
         out->amp[1] = pb * k;
     }
+    /* a cos(th) + b sin(th) = R cos(th + phase) with phase = atan2(-b, a) */
+    out->phase_rad = (t2 > 1e-20f && isfinite(t2)) ? atan2f(-T[2], T[1]) : 0.0f;
+    out->t_ref_ns = (uint32_t)p.t_ref;
     *v_out = v;
     /* var(p_a + p_b) along the unit template is v; scaled to fundamental units. */
     out->noise_var = v * s2;

@@ -16,8 +16,7 @@
 #include "orvs/stage.h"
 
 #define NOISE_ALPHA 0.125f   /* noise smoothing: ~8 frames, ~40 noise dof with 5 per frame */
-#define FREQ_ALPHA 0.25f     /* tracked frequency smoothing once locked */
-#define LOCKED_TOL 0.01f     /* +/- 1 % search around the tracked frequency */
+#define FREQ_ALPHA 0.25f     /* frequency loop gain per frame once locked */
 #define SNR_MAX 1e9f
 
 void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st)
@@ -77,8 +76,16 @@ static void choose_stage(const orvs_config_t *cfg, orvs_state_t *st, const orvs_
         *next = orvs_stage_next(cfg, 2u, &s2);
 }
 
-static void track(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
-                  const axis_t ax[2])
+/* Beacon frequency. Acquisition (no lock): a grid search over +/- freq_tol on
+ * both axes' pairs. Locked: the phase of the pair sum's fundamental advances by
+ * 2 pi f dt between frames, so the phase difference against the prediction at
+ * the frequency in use measures the error (a PLL, no extra fits; unambiguous
+ * while |error| dt < 1/2, i.e. gaps up to PLL_MAX_GAP_NS at the tolerance). */
+#define PLL_MAX_GAP_NS 10000000u
+#define TWO_PI_F 6.28318531f
+
+static void acquire_freq(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
+                         const axis_t ax[2])
 {
     uint8_t ch[4];
     uint8_t np = 0u;
@@ -91,21 +98,50 @@ static void track(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t
     }
     if (np == 0u)
         return;
+    st->freq_hz = orvs_demod_track_freq_pairs(f, ch, np, cfg->beacon_hz, cfg->freq_tol, 5u);
+}
+
+static void clamp_freq(const orvs_config_t *cfg, orvs_state_t *st)
+{
     float lo = cfg->beacon_hz * (1.0f - cfg->freq_tol), hi = cfg->beacon_hz * (1.0f + cfg->freq_tol);
-    if (!(st->freq_hz >= lo && st->freq_hz <= hi)) {
-        st->freq_hz = cfg->beacon_hz;
-        st->freq_locked = 0u;
-    }
-    if (!st->freq_locked) {
-        st->freq_hz = orvs_demod_track_freq_pairs(f, ch, np, cfg->beacon_hz, cfg->freq_tol, 5u);
-    } else {
-        float fe = orvs_demod_track_freq_pairs(f, ch, np, st->freq_hz, LOCKED_TOL, 3u);
-        st->freq_hz += FREQ_ALPHA * (fe - st->freq_hz);
-    }
     if (!(st->freq_hz >= lo))
-        st->freq_hz = lo;
+        st->freq_hz = lo;  /* NaN too */
     if (st->freq_hz > hi)
         st->freq_hz = hi;
+}
+
+static void pll_update(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
+                       const axis_t ax[2], const float snr[2])
+{
+    int i = (ax[0].usable && snr[0] >= cfg->min_snr) ? 0
+            : ((ax[1].usable && snr[1] >= cfg->min_snr) ? 1 : -1);
+    if (i < 0) {
+        st->pll_valid = 0u;
+        return;
+    }
+    uint64_t r = f->t0_us * 1000u + ax[i].est.t_ref_ns;
+    float ph = ax[i].est.phase_rad;
+    if (st->pll_valid && st->pll_axis == (uint8_t)i && st->pll_stage == ax[i].stage &&
+        r > st->pll_t_ns && r - st->pll_t_ns < PLL_MAX_GAP_NS) {
+        float dt = (float)(r - st->pll_t_ns) * 1e-9f;
+        float pred = TWO_PI_F * st->freq_hz * dt;
+        float dph = ph - st->pll_phase;
+        float n = roundf((pred - dph) / TWO_PI_F);
+        float fm = (dph + TWO_PI_F * n) / (TWO_PI_F * dt);
+        if (!(isfinite(fm) && fabsf(fm - st->freq_hz) < cfg->freq_tol * cfg->beacon_hz)) {
+            /* further off than the tolerance allows: the beacon jumped (or the
+             * reference was bad); search again next frame */
+            st->pll_valid = 0u;
+            return;
+        }
+        st->freq_hz += FREQ_ALPHA * (fm - st->freq_hz);
+        clamp_freq(cfg, st);
+    }
+    st->pll_t_ns = r;
+    st->pll_phase = ph;
+    st->pll_axis = (uint8_t)i;
+    st->pll_stage = ax[i].stage;
+    st->pll_valid = 1u;
 }
 
 static void estimate(const orvs_config_t *cfg, const orvs_state_t *st, const orvs_frame_t *f,
@@ -185,8 +221,9 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
     axis_t ax[2];
     choose_stage(cfg, st, f, 0u, &ax[0], &fst);
     choose_stage(cfg, st, f, 1u, &ax[1], &fst);
-    if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN)
-        track(cfg, st, f, ax);
+    if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN && !st->freq_locked)
+        acquire_freq(cfg, st, f, ax);
+    clamp_freq(cfg, st);
     float snr_frame[2] = {0.0f, 0.0f};
     for (int i = 0; i < 2; i++) {
         estimate(cfg, st, f, &ax[i]);
@@ -204,10 +241,10 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
         snr_frame[i] = snr_of(ax[i].amp[0], ax[i].amp[1], st->noise_var[i]);
     }
     /* No signal on either axis: search the whole tolerance again next time. */
-    if (!(snr_frame[0] >= cfg->min_snr) && !(snr_frame[1] >= cfg->min_snr))
-        st->freq_locked = 0u;
-    else if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN)
-        st->freq_locked = 1u;
+    if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN) {
+        pll_update(cfg, st, f, ax, snr_frame);
+        st->freq_locked = st->pll_valid;
+    }
 
     /* Frame centre and skew from the pairs the estimates came from. */
     float cx = ax[0].est.t_centre_ns, cy = ax[1].est.t_centre_ns;

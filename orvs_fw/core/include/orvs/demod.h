@@ -14,6 +14,11 @@ typedef struct {
     uint16_t n[2];    /* samples used per channel */
     uint8_t saturated;/* any sample of the pair outside [sat_low, sat_high] */
     uint8_t _pad;
+    /* Added: lock-in only. The pair sum's fundamental is ~ cos(2 pi f (t - t_ref) +
+     * phase_rad) around t_ref_ns [ns from frame t0]: frame-to-frame phase
+     * differences track the beacon frequency (measure.c). */
+    float phase_rad;
+    uint32_t t_ref_ns;
 } orvs_pair_est_t;
 
 /* Thesis estimator: per channel, mean removal then the mean absolute deviation

@@ -59,6 +59,13 @@ typedef struct {
     float acc_freq_hz;
     float acc_dt_us;        /* sum of frame centres minus acc_t_us (the first one's) */
     float acc_det[2];       /* rectified: sum of the per-frame lock-in detection SNR */
+    /* lock-in frequency tracking by the phase advance between frames (a PLL): */
+    uint64_t pll_t_ns;      /* absolute time of the last reference phase [ns] */
+    float pll_phase;        /* fundamental phase of the pair sum there [rad] */
+    uint8_t pll_axis;       /* axis (0 X, 1 Y) and stage it came from: phases of */
+    uint8_t pll_stage;      /* different pairs/stages are not comparable */
+    uint8_t pll_valid;
+    uint8_t _pad3;
     uint32_t acc_samples;
 } orvs_state_t;
 

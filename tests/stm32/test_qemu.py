@@ -31,11 +31,14 @@ TABLE_ID = 0x5EED  # = conftest.QEMU_TABLE_ID
 UNCALIBRATED = 1 << 5
 
 
-def run_qemu(elf: Path, out: Path) -> subprocess.CompletedProcess[str]:
+def run_qemu(elf: Path, out: Path, append: str = "") -> subprocess.CompletedProcess[str]:
+    """Run the QEMU twin; `append` reaches its test hooks through semihosting
+    (SYS_GET_CMDLINE): "budget=US" sets the loop budget, "fault=N" executes an
+    undefined instruction after N frames."""
     cmd = [
         QEMU, "-M", "netduinoplus2", "-nographic", "-monitor", "none",
         "-semihosting-config", "enable=on,target=native", "-icount", "shift=auto",
-        "-serial", "null", "-serial", f"file:{out}", "-kernel", str(elf),
+        "-serial", "null", "-serial", f"file:{out}", "-kernel", str(elf), "-append", append,
     ]  # fmt: skip
     return subprocess.run(cmd, capture_output=True, text=True, timeout=60)
 
@@ -163,3 +166,59 @@ def test_qemu_reports_the_clock_fallback(runs: dict[str, Any]) -> None:
     texts = [m.text for m in runs["qemu"] if m.get_type() == "STATUSTEXT"]
     assert any(t.startswith("CLOCK FALLBACK") for t in texts), texts
     assert all(s["status"] & CLOCK_FALLBACK for s in fields(runs["qemu"], protocol.STATUS))
+
+
+def test_qemu_loop_budget_counts_every_overrun(
+    arm_images: dict[str, Path], runs: dict[str, Any], tmp_path: Path
+) -> None:
+    """At the real budget (10 ms) no iteration overruns; at 50 us every one does,
+    and ORVS_STATUS says so (never silent)."""
+    normal = fields(runs["qemu"], protocol.STATUS)[-1]
+    assert normal["overruns"] == 0 and 0.0 < normal["load"] < 100.0
+    out = tmp_path / "tight.bin"
+    r = run_qemu(arm_images["qemu_elf"], out, "budget=50")
+    assert r.returncode == 0, r.stderr
+    tight = fields(protocol.parse(out.read_bytes()), protocol.STATUS)[-1]
+    assert tight["frames"] == N_FRAMES and tight["overruns"] == N_FRAMES
+    assert tight["load"] > 100.0
+
+
+def test_qemu_fault_is_reported_over_the_usart(arm_images: dict[str, Path], tmp_path: Path) -> None:
+    """An undefined instruction after 3 frames: the UsageFault handler reports the
+    stacked PC and CFSR (UNDEFINSTR, bit 16) as STATUSTEXT, then ends the run."""
+    out = tmp_path / "fault.bin"
+    r = run_qemu(arm_images["qemu_elf"], out, "fault=3")
+    assert r.returncode == 3, r.stderr
+    msgs = protocol.parse(out.read_bytes())
+    texts = [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
+    fault = [t for t in texts if t.startswith("FAULT pc=")]
+    assert len(fault) == 1 and any(t.startswith("cfsr=00010000") for t in texts), texts
+    assert all(m.severity == 2 for m in msgs if m.get_type() == "STATUSTEXT" and "FAULT" in m.text)
+    pc = int(fault[0].split("pc=")[1].split()[0], 16)
+    assert 0x08000000 <= pc < 0x080E0000  # inside the image
+    assert len(fields(msgs, protocol.MEASUREMENT)) == 3
+
+
+def test_vector_table_points_at_the_handlers(arm_images: dict[str, Path]) -> None:
+    """The board image's vector table: initial SP at the top of the stack block,
+    reset and the used interrupts at their handlers (Thumb bit set), every other
+    slot at Default_Handler (never 0)."""
+    elf = arm_images["elf"]
+    nm = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True, check=True)
+    sym = {
+        p[2]: int(p[0], 16) for p in (ln.split() for ln in nm.stdout.splitlines()) if len(p) == 3
+    }
+    raw = elf.with_suffix(".vec")
+    subprocess.run(["arm-none-eabi-objcopy", "-O", "binary", "-j", ".isr_vector", str(elf), str(raw)],
+                   check=True)  # fmt: skip
+    vec = np.frombuffer(raw.read_bytes(), dtype="<u4")
+    assert len(vec) == 16 + 82
+    assert vec[0] == sym["_estack"]
+    want = {1: "Reset_Handler", 3: "HardFault_Handler", 15: "SysTick_Handler",
+            16 + 17: "DMA1_Stream6_IRQHandler", 16 + 28: "TIM2_IRQHandler",
+            16 + 38: "USART2_IRQHandler"}  # fmt: skip
+    for slot, name in want.items():
+        assert vec[slot] == sym[name] | 1, name
+    others = [int(v) for i, v in enumerate(vec) if i not in want and i not in (0, 4, 5, 6) and
+              i not in (7, 8, 9, 10, 13)]  # fmt: skip
+    assert set(others) == {sym["Default_Handler"] | 1}

@@ -1,9 +1,9 @@
 #include "loop_budget.h"
 #include "timebase.h"
 
-void orvs_loop_budget_init(orvs_loop_budget_t *lb, uint32_t cycles_per_us)
+void orvs_loop_budget_init(orvs_loop_budget_t *lb, uint32_t cycles_per_us, uint32_t period_us)
 {
-    lb->budget_cycles = ORVS_LOOP_PERIOD_US * cycles_per_us;
+    lb->budget_cycles = period_us * cycles_per_us;
     lb->start = orvs_cycles();
     lb->worst_cycles = 0;
     lb->overruns = 0;

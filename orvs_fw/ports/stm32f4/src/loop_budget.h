@@ -20,7 +20,7 @@ typedef struct {
     float load_percent;      /* last iteration, smoothed */
 } orvs_loop_budget_t;
 
-void orvs_loop_budget_init(orvs_loop_budget_t *lb, uint32_t cycles_per_us);
+void orvs_loop_budget_init(orvs_loop_budget_t *lb, uint32_t cycles_per_us, uint32_t period_us);
 void orvs_loop_budget_start(orvs_loop_budget_t *lb);
 /* End of the busy part; returns 1 if this iteration overran. */
 int orvs_loop_budget_end(orvs_loop_budget_t *lb);

@@ -89,7 +89,13 @@ int main(void)
     orvs_clock_init(&p->clk);
     orvs_board_init();
     orvs_led(ORVS_LED_RED, 1);                 /* on until the loop runs */
+#ifdef ORVS_QEMU
+    /* QEMU's SysTick counts at 168 MHz whatever the RCC says (its RCC is a stub,
+     * so the clock falls back to HSI here): time it at the rate it really runs. */
+    orvs_timebase_init(168000000u);
+#else
     orvs_timebase_init(p->clk.sysclk_hz);
+#endif
     __asm volatile("cpsie i" ::: "memory");
     orvs_usart_init(p->clk.pclk1_hz, ORVS_USART_BAUD);
     int wdg_reset = orvs_iwdg_start();
@@ -105,13 +111,25 @@ int main(void)
     report_boot(p, wdg_reset);
 
     orvs_adc_init(&p->clk);
-    orvs_loop_budget_init(&p->lb, orvs_cycles_per_us());
+    uint32_t period_us = ORVS_LOOP_PERIOD_US;
+    uint32_t fault_after = 0;   /* QEMU test hook: fault deliberately after N frames */
+#ifdef ORVS_QEMU
+    /* Test hooks from QEMU's -append: "budget=US" (loop budget), "fault=N". QEMU
+     * prefixes the kernel's path, which can be long: a static buffer. */
+    static char cmdline[512];
+    if (orvs_semihost_cmdline(cmdline, sizeof cmdline) == 0) {
+        period_us = orvs_semihost_arg(cmdline, "budget", period_us);
+        fault_after = orvs_semihost_arg(cmdline, "fault", 0u);
+    }
+#endif
+    orvs_loop_budget_init(&p->lb, orvs_cycles_per_us(), period_us);
     uint64_t slot_us = orvs_time_us();
 
     for (;;) {
         orvs_loop_budget_start(&p->lb);
         if (!orvs_adc_frame_begin(&p->frame)) break;   /* end of the replayed windows */
         acquire_frame(p);
+        if (fault_after && p->app.n.frames == fault_after) __asm volatile("udf #0");
         orvs_app_on_frame(&p->app, &p->frame);
         serve_rx(p);
         uint8_t b = (uint8_t)orvs_button_pressed();
@@ -125,7 +143,7 @@ int main(void)
         p->app.load_percent = p->lb.load_percent;
         leds(p, overran);
         /* Idle to the end of the slot; after an overrun, restart the schedule. */
-        slot_us += ORVS_LOOP_PERIOD_US;
+        slot_us += period_us;
         if (overran || orvs_time_us() > slot_us) slot_us = orvs_time_us();
         else orvs_wait_until_us(slot_us);
     }

@@ -1,9 +1,10 @@
 /* libFuzzer target: the app's MAVLink input (orvs_app_on_rx): parameters, table
  * upload (BEGIN/DATA -> ACK, CRC and orvs_caltable_load before commit) and readback.
  *
- * Input byte 0 picks the mode:
- *   even: the rest is raw bytes on the link (framing, CRC, foreign ids, garbage);
- *   odd:  the rest is a script of commands the harness packs into valid MAVLink
+ * Input byte 0 picks the mode (bit 1: the rest is also offered as the stored
+ * table at boot, through orvs_app_init):
+ *   bit 0 clear: the rest is raw bytes on the link (framing, CRC, foreign ids, garbage);
+ *   bit 0 set:   the rest is a script of commands the harness packs into valid MAVLink
  *         (with correct CRCs) so the fuzzer reaches the handlers' logic: PARAM_SET
  *         with fuzzed names and float bits, reads, list, a table upload whose
  *         header and nodes come from the input and whose CRC is right or
@@ -220,7 +221,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static const orvs_app_io_t io = {.write = out_write, .table_store = store, .ctx = NULL};
     memset(&g_out_status, 0, sizeof g_out_status);
     g_store_fail = 0;
-    orvs_app_init(&g_app, &io, NULL, 0);
+    /* bit 1: the input also serves as the stored table the app boots with */
+    orvs_app_init(&g_app, &io, (data[0] & 2u) ? data + 1 : NULL, (uint32_t)(size - 1u));
+    if (g_app.table_valid) {
+        memcpy(g_table, g_app.table_buf, g_app.table_len);
+    }
     cursor_t c = {data + 1, size - 1u};
     if (data[0] & 1u) {
         run_script(&g_app, &c);

@@ -100,6 +100,9 @@ def mavlink_seeds() -> dict[str, bytes]:
         "foreign": foreign + pk(enc.heartbeat_encode(6, 8, 0, 0, 4)) + b"\xfd\x09garbage",
     }
     seeds = {f"raw_{k}": bytes([0]) + v for k, v in raw.items()}
+    # mode bit 1: the input is also the stored table at boot (good, and one that does not fit)
+    seeds["stored_table"] = bytes([2]) + table_bytes(fov=0.2)
+    seeds["stored_table_wide"] = bytes([2]) + table_bytes(fov=0.35)
     # script mode: op, split, target flag (1 = ours), then the op's arguments
     head = struct.pack("<ffff f III", -1, 1, -1, 1, 0.35, 9, 0, 0)  # 36 header bytes 12..47
     nodes = np.zeros((4, 4, 2), dtype="<f4").tobytes()

@@ -64,3 +64,16 @@ def test_table_readback_over_the_pty_after_foreign_noise(pty_host, enc) -> None:
     assert d.len == 0
     rc, err = h.close()
     assert rc == 0, err
+
+
+def test_recorded_input_then_the_pty(pty_host, enc, tmp_path) -> None:
+    """--mavlink-in FILE is applied at start; the pty stays the live input."""
+    rec = tmp_path / "setup.mavlink"
+    rec.write_bytes(enc.param_set_encode(S, C, b"ORVS_RAW_EN", 1.0, 9).pack(enc))
+    h = pty_host(["--mavlink-in", str(rec)])
+    m = h.wait_for(protocol.PARAM_VALUE)  # the recorded PARAM_SET's answer, on the pty
+    assert protocol.param_id(m) == "ORVS_RAW_EN" and m.param_value == 1.0
+    h.send(enc.param_request_read_encode(S, C, b"ORVS_RAW_EN", -1))
+    assert h.wait_for(protocol.PARAM_VALUE).param_value == 1.0
+    rc, err = h.close()
+    assert rc == 0, err

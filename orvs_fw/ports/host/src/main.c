@@ -401,7 +401,11 @@ int main(int argc, char **argv)
                 }
             }
             close(mav_fd);
-            mav_fd = -1;
+            mav_fd = use_pty ? h.out_fd : -1; /* then the pty is the live input */
+        } else if (use_pty) {
+            fprintf(stderr, "orvs_host: --mavlink-in %s: a live input besides the pty; "
+                            "use one (a regular file is fine)\n", mav_in);
+            return 2;
         }
     }
 

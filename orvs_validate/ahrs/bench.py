@@ -139,9 +139,11 @@ def _run_one(task: tuple[float, int, BenchParams]) -> dict[str, Any]:
             starts = np.r_[bm.t[0], bm.t[brk + 1]]
             ends = np.r_[bm.t[brk], bm.t[-1]]
             for a, b in zip(starts, ends, strict=True):
-                in_pass |= (res.t >= a) & (res.t <= b)
+                # After the first 0.5 s of the pass: what the beacon has corrected.
+                in_pass |= (res.t >= a + 0.5) & (res.t <= b)
                 after |= (res.t > b) & (res.t <= b + bp.after_pass_s)
-        after &= ~in_pass
+            for a, b in zip(starts, ends, strict=True):
+                after &= ~((res.t >= a) & (res.t <= b))
         st = consistency(res.innovations["accel"], "accel", bp.skip_s)
         ok = bool(st.nis_in_bounds)
         b_nis = float("nan")

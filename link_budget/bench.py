@@ -141,7 +141,9 @@ def run_bench(
     for plan in ("thesis", "simultaneous"):
         for est in ("rectified", "lockin"):
             for p_mw in (0.5, 20.0):
-                fl = phase_floor(fe, plan, est, p_mw * 1e-3, n_frames=100, seed=seed)
+                fl = phase_floor(
+                    fe, plan, est, p_mw * 1e-3, n_frames=max(20, min(100, n // 4)), seed=seed
+                )
                 floors.append({"plan": plan, "estimator": est, "power_density_mw_m2": p_mw, **fl})
     sweep = sweep_object(fe, spec, res)
     sweep_t = sweep_object(fe, spec_t, res_t)

@@ -280,7 +280,17 @@ def _spec(args: argparse.Namespace, fe: Any) -> Any:
     )
 
 
+def _one_blas_thread() -> None:
+    """Before numpy loads: the sweeps' matrices are small and the worker pool
+    already uses every core."""
+    import os
+
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
+    _one_blas_thread()
     from link_budget.sweep import power_for_sigma, run_sweep, sweep_object
 
     fe = _frontend(args)
@@ -336,6 +346,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    _one_blas_thread()
     from link_budget.bench import run_bench
 
     fe = _frontend(args)

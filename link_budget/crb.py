@@ -120,17 +120,24 @@ def window_bound(
         d[:, 2] = g * a_c * dw
         for j, c in enumerate(uniq):
             d[cs == c, 3 + j] = g
-        cov = g * g * model.noise_cov_v2(cs, ts, angle_x, angle_y, power_density_w_m2)
-        cov[np.diag_indices_from(cov)] += var_adc
         from scipy import linalg
 
-        cf = linalg.cho_factor(cov)
         # Columns differ by orders of magnitude (amplitude, current, phase,
         # offsets): scale them to unit norm so the inverse is well conditioned.
         scale = np.linalg.norm(d, axis=0)
         scale[scale == 0] = 1.0
         ds = d / scale[None, :]
-        jm = ds.T @ linalg.cho_solve(cf, ds)
+        # The electrodes' noises are independent: J is a sum over electrodes of
+        # D_e^T C_e^-1 D_e (two small Cholesky factorisations, not one big one).
+        jm = np.zeros((ds.shape[1], ds.shape[1]))
+        for e in (ea, eb):
+            se = CHANNEL_ELECTRODE[cs] == e
+            if not se.any():
+                continue
+            cov = g * g * model.noise_cov_v2(cs[se], ts[se], angle_x, angle_y, power_density_w_m2)
+            cov[np.diag_indices_from(cov)] += var_adc
+            cf = linalg.cho_factor(cov)
+            jm += ds[se].T @ linalg.cho_solve(cf, ds[se])
         jinv = np.linalg.inv(jm) / np.outer(scale, scale)
         s_xm = math.sqrt(max(jinv[0, 0], 0.0))
         slope = _dxm_dangle(model, angle_x, angle_y, axis)

@@ -63,7 +63,7 @@ def default_configs() -> list[Config]:
     """The comparison at 50 Hz output: the thesis's loop, then the same plans
     using the whole 20 ms (as many back-to-back windows as fit), each estimator."""
     out = []
-    for plan, ms in (("thesis", (1, 4)), ("simultaneous", (1, 9))):
+    for plan, ms in (("thesis", (1, 2)), ("simultaneous", (1, 9))):
         for m in ms:
             for est in ESTIMATORS:
                 out.append(Config(plan, est, m))
@@ -192,7 +192,9 @@ def run_point(
                     outs[j].append(m2)
                 if core.frame_end_ns != cores[0].frame_end_ns:
                     raise RuntimeError("cores of one plan ended frames at different times")
-            if k == 0:
+            if k == min(1, n_outputs - 1):
+                # the bound from the second output's samples: by then the plan
+                # has settled on the stage each axis can use
                 first_frames.extend(record)
             t0 = int(cores[0].frame_end_ns)
         if k == 0 and t0 - start > period_ns:
@@ -423,6 +425,10 @@ def run_sweep(fe: FrontEnd, spec: SweepSpec) -> dict[str, list[PointResult]]:
             atomic_write_json(spec.checkpoint, {"tasks": done})
         bar.update(1)
 
+    # one BLAS thread per process: the matrices are small and the pool already
+    # uses every core (threads would only contend)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     if todo:
         if spec.jobs > 1 and len(todo) > 1:
             import multiprocessing as mp

@@ -118,7 +118,7 @@ def test_times_must_increase_and_inputs_checked() -> None:
         m.sample(ch, np.array([1500, 2500]), 0.0, 0.0, 1e-3)
     with pytest.raises(ValueError, match="increase"):
         m.sample(ch, np.array([5000, 5000]), 0.0, 0.0, 1e-3)
-    with pytest.raises(ValueError, match="1..8"):
+    with pytest.raises(ValueError, match=r"1\.\.8"):
         m.sample(np.array([9, 1], dtype=np.uint8), np.array([9000, 9500]), 0.0, 0.0, 1e-3)
     with pytest.raises(ValueError, match="power_density"):
         m.sample(ch, np.array([10000, 10500]), 0.0, 0.0, -1.0)

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
 
@@ -111,11 +112,11 @@ class HostOnPty:
 
 
 @pytest.fixture
-def host_pty(tmp_path: Path, stm32: ModuleType) -> HostOnPty:
+def host_pty(tmp_path: Path, stm32: ModuleType) -> Iterator[HostOnPty]:
     windows = tmp_path / "live.orvw"
     stm32.make_windows(windows, 600)  # 6 s of frames at 100 Hz
     h = HostOnPty(windows)
-    yield h  # type: ignore[misc]
+    yield h
     h.close()
 
 

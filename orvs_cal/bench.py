@@ -22,10 +22,12 @@ def run_bench(
     heldout: int = 12,
     progress: bool = True,
     faults: list[str] | None = None,
+    samples: int | None = None,
 ) -> dict[str, Any]:
-    from orvs.caltable import CalTable
-
+    """``samples`` overrides the measurements averaged per point (tests use fewer
+    to save wall time; the bench figures use the default)."""
     from orvs import dsp
+    from orvs.caltable import CalTable
     from orvs_cal import record
     from orvs_cal.acquire import INVALID_MASK
     from orvs_cal.benchgeom import Config
@@ -38,7 +40,10 @@ def run_bench(
     out.mkdir(parents=True, exist_ok=True)
     rec_path = out / "record.jsonl"
     rec_path.unlink(missing_ok=True)
-    plan = make_plan(Config(), nx, nx, 11.5, heldout)
+    cfg = Config()
+    if samples is not None:
+        cfg.acquire.samples = samples
+    plan = make_plan(cfg, nx, nx, 11.5, heldout)
     with virtual_bench(faults=faults) as bench:
         run_plan(plan, rec_path, bench, resume=False, home=False, unlock=True, progress=progress)
         s = fit_record(rec_path, out / "fit")
@@ -92,7 +97,8 @@ def run_bench(
         "uncalibrated_rms_deg": s.get("uncalibrated_truth", s["uncalibrated"])["rms_deg"],
         "uncalibrated_max_deg": s.get("uncalibrated_truth", s["uncalibrated"])["max_deg"],
         "bench_time_s": bench_time,
-        "estimate_s": estimate_s(make_plan(Config(), nx, nx, 11.5, 0)),
+        "estimate_s": estimate_s(make_plan(cfg, nx, nx, 11.5, 0)),
+        "samples_per_point": cfg.acquire.samples,
         "points": len(rec.points),
         "flagged": len(s["flagged"]),
         "write": wr,

@@ -85,4 +85,6 @@ def register(sub: Any) -> None:
     p.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sensor)
-    __import__("orvs_sim.flight.cli", fromlist=["register"]).register(sub)  # issue 6: synthetic flights
+    __import__("orvs_sim.flight.cli", fromlist=["register"]).register(
+        sub
+    )  # issue 6: synthetic flights

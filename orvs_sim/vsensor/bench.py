@@ -30,8 +30,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from orvs import geometry
 from orvs_sim.clock import SimClock
 from orvs_sim.cnc.grbl import Fault, Grbl
@@ -76,7 +74,11 @@ class SensorFaults:
 
 
 class VirtualSensor:
-    """Frames from the model through orvs_host onto a pty."""
+    """Frames from the model through orvs_host; its MAVLink relayed onto our pty.
+
+    The relay (host pty <-> the client's pty, both directions) counts the
+    measurements the host port has produced, which is what the lock-step needs,
+    and is where the sensor's own link faults are made."""
 
     def __init__(
         self,
@@ -92,7 +94,7 @@ class VirtualSensor:
     ) -> None:
         from link_budget.frontend import load_frontend
         from link_budget.timedomain import FrontEndModel
-        from orvs import dsp
+        from orvs import dsp, windows
 
         self.clock = clock
         self.cnc = cnc
@@ -104,26 +106,19 @@ class VirtualSensor:
         self.model = FrontEndModel(self.fe, seed=seed)
         self.core = dsp.Core(dsp.CoreConfig.default())
         self.frames = 0
+        self.relayed = 0  # chunks of output relayed from the host port
         self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._threads: list[threading.Thread] = []
         self.truth = (0.0, 0.0)
         self._free = False
         self._free_level = 0
+        self._answered = threading.Event()
         host = Path(host_bin or os.environ.get("ORVS_HOST_BIN", HOST_BIN))
         if not host.is_file():
             from orvs.errors import OrvsError
 
             raise OrvsError(f"{host}: firmware host port not built; run `make release`")
-        args = [
-            str(host),
-            "--windows",
-            "-",
-            "--pty-link",
-            str(link),
-            "--table-file",
-            str(table_file),
-            "--quiet",
-        ]
+        args = [str(host), "--windows", "-", "--pty", "--table-file", str(table_file), "--quiet"]
         for k, v in (params or {}).items():
             args += ["--param", f"{k}={v:g}"]
         self.proc = subprocess.Popen(
@@ -133,23 +128,20 @@ class VirtualSensor:
         line = self.proc.stdout.readline().decode().strip()  # "PTY /dev/pts/N"
         if not line.startswith("PTY "):
             raise RuntimeError(f"orvs_host did not start: {line!r}")
-        try:
-            fcntl.fcntl(self.proc.stdin.fileno(), 1031, 4096)  # F_SETPIPE_SZ: small run-ahead
-        except OSError:
-            pass
-        self._watch = os.open(line[4:], os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
-        from orvs import windows
-
+        self._host = os.open(line[4:], os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        self.port = PtyPort(link)
         self.writer = windows.WindowWriter(self.proc.stdin)
 
     def start(self) -> None:
-        self._thread = threading.Thread(target=self._run, name="vsensor", daemon=True)
-        self._thread.start()
+        for name, fn in (("vsensor", self._run), ("vsensor-relay", self._relay)):
+            t = threading.Thread(target=fn, name=name, daemon=True)
+            t.start()
+            self._threads.append(t)
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
+        for t in self._threads:
+            t.join(timeout=5)
         try:
             if self.proc.stdin is not None:
                 self.proc.stdin.close()
@@ -160,35 +152,57 @@ class VirtualSensor:
             self.proc.wait(timeout=5)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-        os.close(self._watch)
+        os.close(self._host)
+        self.port.close()
+
+    # --- relay -------------------------------------------------------------
+    def _relay(self) -> None:
+        import select
+
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([self._host], [], [], 0.01)
+            except (OSError, ValueError):
+                return
+            if ready:
+                try:
+                    data = os.read(self._host, 65536)
+                except BlockingIOError:
+                    data = b""
+                except OSError:
+                    return
+                if data:
+                    self.port.write(data, timeout_s=0.05)
+                    self.relayed += 1
+                    self._answered.set()
+            back = self.port.read(0.0)
+            if back:
+                try:
+                    os.write(self._host, back)
+                except OSError:
+                    pass
 
     def _pending(self) -> int:
-        try:
-            return int.from_bytes(fcntl.ioctl(self._watch, termios.FIONREAD, b"\0\0\0\0"), "little")
-        except OSError:
+        """Bytes on our pty the client has not read yet."""
+        fd = self.port._slave
+        if fd < 0:
             return 0
-
-    def _pipe_pending(self) -> int:
-        assert self.proc.stdin is not None
         try:
-            return int.from_bytes(
-                fcntl.ioctl(self.proc.stdin.fileno(), termios.FIONREAD, b"\0\0\0\0"), "little"
-            )
+            return int.from_bytes(fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"), "little")
         except OSError:
             return 0
 
     def _lockstep(self) -> None:
-        """Wait until the host port's output for the last frame has been read.
-        When nobody reads (for 0.5 s of wall time), run free until someone reads again."""
+        """Wait until the host port has answered every frame and the client has
+        read the answer. When nobody reads (for 0.5 s of wall time), run free
+        until someone reads again."""
+        self._answered.wait(0.05)  # the host port's answer to the frame
         if self._free:
             now = self._pending()
             if now >= self._free_level:
                 self._free_level = now
                 return
             self._free = False  # the client is reading again
-        t_end = time.monotonic() + 0.05
-        while self._pipe_pending() > 0 and time.monotonic() < t_end:
-            time.sleep(0.00005)  # the host port has taken the frame (and answers it)
         last, t_last = self._pending(), time.monotonic()
         while last > 0 and not self._stop.is_set():
             time.sleep(0.0001)
@@ -230,6 +244,7 @@ class VirtualSensor:
 
             frame, _ = self.core.acquire(sample_fn, round(t0 * 1e9) + 1000)
             if not stopped:
+                self._answered.clear()
                 try:
                     self.writer.write(windows.Frame.from_core(frame))
                 except (BrokenPipeError, ValueError, OSError):

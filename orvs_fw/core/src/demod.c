@@ -221,7 +221,6 @@ typedef struct {
     float wr, wi;       /* rotation by the last step */
     int64_t step_ns;
     uint32_t t_prev;
-    uint16_t seen;      /* occurrences of the channel so far */
     uint8_t started;
 } osc_t;
 
@@ -250,60 +249,74 @@ static void osc_advance(osc_t *o, float omega, int64_t t_ref, uint32_t t)
     o->t_prev = t;
 }
 
+/* Normal equations of one channel's window for the full basis {1, cos h th,
+ * sin h th : h = 1, 3, 5}. The loops have constant bounds so the compiler
+ * unrolls them; a fit with fewer harmonics solves the leading sub-block (the
+ * basis is ordered by harmonic). One channel per pass keeps the accumulators
+ * local. */
+static void accumulate_chan(const orvs_frame_t *f, const pair_t *p, int c, float omega,
+                            float M[NP_MAX][NP_MAX], float r[NP_MAX], int64_t *tsum,
+                            uint16_t *used)
+{
+    const chan_t *q = &p->c[c];
+    osc_t o;
+    memset(&o, 0, sizeof o);
+    float acc[NP_MAX][NP_MAX];
+    float rr[NP_MAX];
+    memset(acc, 0, sizeof acc);
+    memset(rr, 0, sizeof rr);
+    int64_t ts = 0;
+    uint16_t n = 0, occ = 0;
+    const uint16_t lo = q->skip, hi_occ = (uint16_t)(q->skip + q->m);
+    const uint16_t nv = n_valid(f);
+    for (uint16_t k = 0; k < nv; k++) {
+        const orvs_sample_t *s = &f->s[k];
+        if (s->channel != q->ch)
+            continue;
+        uint16_t this_occ = occ++;
+        if (this_occ < lo || this_occ >= hi_occ)
+            continue;
+        osc_advance(&o, omega, p->t_ref, s->t_ns);
+        const float zr = o.zr, zi = o.zi;
+        const float z2r = zr * zr - zi * zi, z2i = 2.0f * zr * zi;
+        const float c3 = zr * z2r - zi * z2i, s3 = zr * z2i + zi * z2r;  /* z^3 */
+        const float c5 = c3 * z2r - s3 * z2i, s5 = c3 * z2i + s3 * z2r;  /* z^5 */
+        const float b[NP_MAX] = {1.0f, zr, zi, c3, s3, c5, s5};
+        const float y = (float)s->value - q->mean;
+#pragma GCC unroll 7
+        for (int i = 0; i < NP_MAX; i++) {
+            rr[i] += b[i] * y;
+#pragma GCC unroll 7
+            for (int j = i; j < NP_MAX; j++)
+                acc[i][j] += b[i] * b[j];
+        }
+        ts += (int64_t)s->t_ns - p->t_ref;
+        n++;
+    }
+    memcpy(M, acc, sizeof acc);
+    memcpy(r, rr, sizeof rr);
+    *tsum += ts;
+    *used = n;
+}
+
 /* Least-squares fit of both channels of p (their windows) with offset and nh
- * harmonics at freq. coef[c] = {offset, cos h1, sin h1, cos h2, ...}. */
+ * harmonics at freq. coef[c] = {offset, cos h1, sin h1, cos h2, ...}. Returns the
+ * explained sum of squares of both channels. */
 static float fit_pair(const orvs_frame_t *f, const pair_t *p, float freq, int nh,
                       float coef[2][NP_MAX], int64_t *tsum, uint16_t used[2])
 {
     const int np = 1 + 2 * nh;
-    float M[2][NP_MAX][NP_MAX];
-    float r[2][NP_MAX];
-    osc_t o[2];
-    memset(M, 0, sizeof M);
-    memset(r, 0, sizeof r);
-    memset(o, 0, sizeof o);
     const float omega = TWO_PI * freq;
-    int64_t ts = 0;
-    used[0] = used[1] = 0u;
-    uint16_t nv = n_valid(f);
-    for (uint16_t k = 0; k < nv; k++) {
-        const orvs_sample_t *s = &f->s[k];
-        int c = s->channel == p->c[0].ch ? 0 : (s->channel == p->c[1].ch ? 1 : -1);
-        if (c < 0)
-            continue;
-        const chan_t *q = &p->c[c];
-        uint16_t occ = o[c].seen++;
-        if (occ < q->skip || occ >= (uint16_t)(q->skip + q->m))
-            continue;
-        osc_advance(&o[c], omega, p->t_ref, s->t_ns);
-        float b[NP_MAX];
-        float zr = o[c].zr, zi = o[c].zi;
-        float z2r = zr * zr - zi * zi, z2i = 2.0f * zr * zi;
-        float hr = zr, hi = zi;
-        b[0] = 1.0f;
-        for (int h = 0; h < nh; h++) {
-            b[1 + 2 * h] = hr;
-            b[2 + 2 * h] = hi;
-            float nr = hr * z2r - hi * z2i;  /* next odd harmonic: times z^2 */
-            hi = hr * z2i + hi * z2r;
-            hr = nr;
-        }
-        float y = (float)s->value - q->mean;
-        for (int i = 0; i < np; i++) {
-            r[c][i] += b[i] * y;
-            for (int j = i; j < np; j++)
-                M[c][i][j] += b[i] * b[j];
-        }
-        ts += (int64_t)s->t_ns - p->t_ref;
-        used[c]++;
-    }
-    float ess = 0.0f;  /* explained sum of squares, both channels */
+    float M[NP_MAX][NP_MAX];
+    float r[NP_MAX];
+    float ess = 0.0f;
+    *tsum = 0;
     for (int c = 0; c < 2; c++) {
-        solve(np, M[c], r[c], coef[c]);
+        accumulate_chan(f, p, c, omega, M, r, tsum, &used[c]);
+        solve(np, M, r, coef[c]);
         for (int i = 0; i < np; i++)
-            ess += coef[c][i] * r[c][i];
+            ess += coef[c][i] * r[i];
     }
-    *tsum = ts;
     return isfinite(ess) ? ess : 0.0f;
 }
 

@@ -255,26 +255,42 @@ QEMU_SATURATED = (5, 6, 13)
 QEMU_TABLE_ID = 0x5EED
 
 
+def _write_if_changed(path: Path, data: bytes) -> None:
+    """Keep the mtime when the content is the same, so ninja has nothing to redo."""
+    if path.is_file() and path.read_bytes() == data:
+        return
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+
+
 @pytest.fixture(scope="session")
 def arm_images(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """A private cross build (both images) with replay windows and a table for
-    the QEMU twin; its own build dir, so it never races the Makefile's build/arm."""
+    """A cross build of both images, the QEMU twin with replay windows and a
+    table, in its own dir build/stm32-test (never the Makefile's build/arm). The
+    xdist workers share it under a lock: the first builds, the others find it up
+    to date; the inputs are deterministic and rewritten only when they change."""
     tmp = tmp_path_factory.mktemp("arm")
-    windows, table = tmp / "replay.orvw", tmp / "table.orvc"
-    make_windows(windows, QEMU_FRAMES, saturate=QEMU_SATURATED)
-    make_table(table, QEMU_TABLE_ID)
-    bdir = tmp / "build"
+    bdir = repo / "build" / "stm32-test"
+    bdir.mkdir(parents=True, exist_ok=True)
+    windows, table = bdir / "replay.orvw", bdir / "table.orvc"
+    make_windows(tmp / "replay.orvw", QEMU_FRAMES, saturate=QEMU_SATURATED)
+    make_table(tmp / "table.orvc", QEMU_TABLE_ID)
     toolchain = repo / "orvs_fw" / "ports" / "stm32f4" / "toolchain-arm-none-eabi.cmake"
     cfg = [
-        "cmake", "-S", str(repo / "orvs_fw"), "-B", str(bdir), "-G", "Ninja",
+        "cmake", "-S", str(repo / "orvs_fw"), "-B", str(bdir / "build"), "-G", "Ninja",
         "-DCMAKE_BUILD_TYPE=MinSizeRel", f"-DCMAKE_TOOLCHAIN_FILE={toolchain}",
         f"-DPython3_EXECUTABLE={sys.executable}", f"-DORVS_QEMU_WINDOWS={windows}",
         f"-DORVS_QEMU_TABLE={table}",
     ]  # fmt: skip
-    for cmd in (cfg, ["cmake", "--build", str(bdir)]):
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    port = bdir / "ports" / "stm32f4"
+    with open(bdir / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        _write_if_changed(windows, (tmp / "replay.orvw").read_bytes())
+        _write_if_changed(table, (tmp / "table.orvc").read_bytes())
+        for cmd in (cfg, ["cmake", "--build", str(bdir / "build")]):
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+            assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    port = bdir / "build" / "ports" / "stm32f4"
     return {
         "windows": windows,
         "table": table,

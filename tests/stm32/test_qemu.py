@@ -199,7 +199,7 @@ def test_qemu_fault_is_reported_over_the_usart(arm_images: dict[str, Path], tmp_
     assert len(fields(msgs, protocol.MEASUREMENT)) == 3
 
 
-def test_vector_table_points_at_the_handlers(arm_images: dict[str, Path]) -> None:
+def test_vector_table_points_at_the_handlers(arm_images: dict[str, Path], tmp_path: Path) -> None:
     """The board image's vector table: initial SP at the top of the stack block,
     reset and the used interrupts at their handlers (Thumb bit set), every other
     slot at Default_Handler (never 0)."""
@@ -208,7 +208,7 @@ def test_vector_table_points_at_the_handlers(arm_images: dict[str, Path]) -> Non
     sym = {
         p[2]: int(p[0], 16) for p in (ln.split() for ln in nm.stdout.splitlines()) if len(p) == 3
     }
-    raw = elf.with_suffix(".vec")
+    raw = tmp_path / "vectors.bin"
     subprocess.run(["arm-none-eabi-objcopy", "-O", "binary", "-j", ".isr_vector", str(elf), str(raw)],
                    check=True)  # fmt: skip
     vec = np.frombuffer(raw.read_bytes(), dtype="<u4")

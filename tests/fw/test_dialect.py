@@ -3,6 +3,7 @@ their messages, connections read files with our dialect."""
 
 from __future__ import annotations
 
+import os
 import re
 from collections import Counter
 from pathlib import Path
@@ -74,3 +75,22 @@ def test_missing_generated_code_says_make_gen(monkeypatch) -> None:
     monkeypatch.setattr(importlib, "import_module", fake)
     with pytest.raises(OrvsError, match="make gen"):
         protocol.mavlink()
+
+
+def test_app_has_no_writable_statics() -> None:
+    """All app state lives in orvs_app_t: the library defines no data or bss symbol
+    (mavgen's per-channel status/buffer arrays are not instantiated)."""
+    import shutil
+    import subprocess
+
+    from orvs.fwtool import paths
+
+    lib = paths.HOST_BUILD / "app" / "liborvs_app.a"
+    lib = Path(os.environ.get("ORVS_APP_LIB", lib))
+    if not lib.is_file():
+        pytest.fail(f"{lib} not built: run `make host`")
+    nm = shutil.which("nm")
+    assert nm is not None
+    out = subprocess.run([nm, str(lib)], capture_output=True, text=True, check=True).stdout
+    writable = [ln for ln in out.splitlines() if re.search(r" [bBdD] ", ln)]
+    assert writable == []

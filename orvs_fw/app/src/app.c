@@ -13,7 +13,9 @@
 #define OUT_RATE_MAX_HZ 1000.0f
 #define AVG_MAX 50.0f
 
-static const char *const k_param_names[ORVS_APP_P_COUNT] = {
+/* A char array, not pointers: read-only data with no relocations, so the app has no
+ * writable static at all (tests/fw/test_dialect.py checks the symbols). */
+static const char k_param_names[ORVS_APP_P_COUNT][PARAM_ID_LEN + 1u] = {
     "ORVS_ESTIMATOR", "ORVS_PLAN", "ORVS_OUT_RATE", "ORVS_AVG", "ORVS_LT_EN", "ORVS_RAW_EN",
 };
 

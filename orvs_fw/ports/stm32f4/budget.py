@@ -27,12 +27,15 @@ Stack (worst-case call chain), method:
 
     budget.py --elf orvs_fw.elf --su-dir BUILD --flash-kib N --ram-kib N \
               --stack-bytes N [--report-dir DIR]
+Writes <elf stem>_size_report.txt, _stack_report.txt and _size.json (flash_bytes,
+ram_bytes, stack_worst_bytes, budgets, sections) into --report-dir.
 Exit 1 when a budget is exceeded (the build fails), 2 for a tool error.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import subprocess
@@ -258,9 +261,25 @@ def main(argv: list[str] | None = None) -> int:
     text = "\n".join(lines) + "\n"
     stext = "\n".join(stack_lines) + "\n"
     print(text + stext, end="")
+    summary = {
+        "elf": str(a.elf),
+        "flash_bytes": flash,
+        "ram_bytes": ram,
+        "stack_reserved_bytes": stack_reserved,
+        "stack_worst_bytes": worst,
+        "stack_worst_main_chain": main_path,
+        "budget_flash_bytes": int(a.flash_kib * 1024),
+        "budget_ram_bytes": int(a.ram_kib * 1024),
+        "budget_stack_bytes": a.stack_bytes,
+        "sections": {k: v for k, v in sec.items() if not k.startswith((".debug", ".comment"))},
+    }
     if a.report_dir:
         a.report_dir.mkdir(parents=True, exist_ok=True)
-        for name, body in (("size_report.txt", text), ("stack_report.txt", stext)):
+        for name, body in (
+            ("size_report.txt", text),
+            ("stack_report.txt", stext),
+            ("size.json", json.dumps(summary, indent=2) + "\n"),
+        ):
             tmp = a.report_dir / f".{a.elf.stem}_{name}.tmp"
             tmp.write_text(body)
             os.replace(tmp, a.report_dir / f"{a.elf.stem}_{name}")

@@ -174,7 +174,7 @@ def run(
             prev = (res.x_mm, res.y_mm)
             bar.update(1)
             if res.flags and res.flags != ["some_invalid"]:
-                bar.write(
+                say(
                     f"point {pt.index} ({pt.kind} {pt.ix},{pt.iy}): flagged "
                     f"{', '.join(res.flags)}; recorded, not averaged"
                 )

@@ -21,7 +21,8 @@ from orvs_cal.benchgeom import Config
 from orvs_cal.plan import make_plan
 from orvs_cal.run import run_plan, virtual_bench
 
-SMALL = ["--nx", "3", "--ny", "3", "--heldout", "2", "--no-progress", "--unlock"]  # 13 points
+# 13 points over +/-2 deg: short moves keep the simulated (and wall) time down
+SMALL = ["--nx", "3", "--ny", "3", "--heldout", "2", "--fov-deg", "2", "--no-progress", "--unlock"]
 
 
 def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
@@ -64,7 +65,7 @@ def test_sensor_stream_stopping_ends_run_then_resumes(tmp_path, capsys) -> None:
     rc, err = _run(capsys, *SMALL, "--config", str(cfg), "--record", str(rec), "--inject", "stop@3")
     assert rc == 2 and "sensor stream stopped" in err and "point 2" in err
     assert _indices(rec) == [0, 1]
-    rc, err = _run(capsys, "--resume", "--record", str(rec), "--home", "--no-progress")
+    rc, err = _run(capsys, "--resume", "--record", str(rec), "--unlock", "--no-progress")
     assert rc == 0, err
     assert _indices(rec) == list(range(13))
 
@@ -126,6 +127,8 @@ def test_killed_run_resumes_without_repeating_or_skipping(tmp_path) -> None:
         "4",
         "--heldout",
         "2",
+        "--fov-deg",
+        "3",
         "--record",
         str(rec),
         "--no-progress",
@@ -142,7 +145,7 @@ def test_killed_run_resumes_without_repeating_or_skipping(tmp_path) -> None:
     before = record.read(rec).points
     assert 6 <= len(before) < 20
     rc = subprocess.run(
-        [*cmd, "--resume", "--home", "--json"], env=env, capture_output=True, text=True, timeout=120
+        [*cmd, "--resume", "--json"], env=env, capture_output=True, text=True, timeout=120
     )
     assert rc.returncode == 0, rc.stderr
     out = json.loads(rc.stdout)

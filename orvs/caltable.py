@@ -50,7 +50,7 @@ class CalTable:
     fov_half_rad: float
     table_id: int = 0
     sensor_id: int = 0
-    nodes: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    nodes: np.ndarray = field(default=None, repr=False)  # type: ignore[arg-type]
 
     def __post_init__(self) -> None:
         if self.nodes is None:

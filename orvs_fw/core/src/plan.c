@@ -5,7 +5,10 @@
  *
  * thesis: the listing's sequence with its errata fixed: X stage-3 pair (1/2) for
  *   thesis_window_s, the X stage-2 pair (5/6) only if 1/2 saturated, then Y
- *   likewise (3/4, then 7/8). X and Y are ~2.1 ms apart.
+ *   likewise (3/4, then 7/8). X and Y are ~2.1 ms apart. Segments follow each
+ *   other directly: the listing's wait for the next 100 us SysTick before each
+ *   pair is an artefact of its busy loop, not a requirement. Each window is
+ *   rounded up to whole pairs: 198 conversions, 2.106 ms, 237 Hz for X3 + Y3.
  * simultaneous (default): one segment converting X and Y interleaved as
  *   Xa, Ya, Xb, Yb (e.g. 1, 3, 2, 4), so both axes describe the same instant
  *   (centres one conversion, ~11 us, apart). Stages per axis come from the

@@ -30,7 +30,7 @@ def test_bench_json(tmp_path) -> None:
         assert r["app_instructions_per_frame"] > r["instructions_per_measurement"]
         assert r["cpu_load_percent"] == pytest.approx(
             r["instructions_per_measurement"] * res["cpi_assumed"] * r["rate_hz"] / 168e6 * 100,
-            rel=1e-3,
+            abs=0.051,  # printed to 0.1 %
         )
         assert r["valid_fraction"] == 1.0
     sim = rows[("simultaneous", "lockin")]

@@ -207,7 +207,14 @@ def from_flight_log(
             f"{src}: log has no raw IMU (gyro/accel) data: the reference estimator needs it"
         )
     s_mag = pick(getattr(log, "mag", {}), mag, "magnetometer")
-    s_vel = pick(getattr(log, "gps_vel", {}), gps, "GPS velocity")
+    vels = getattr(log, "gps_vel", {})
+    if gps is None and vels:
+        # Prefer a series with vertical velocity (GPS_RAW_INT has none).
+        full = [k for k, v in vels.items() if "no vertical" not in str(getattr(v, "source", ""))]
+        gps = full[0] if full else None
+    s_vel = pick(vels, gps, "GPS velocity")
+    if s_vel is not None:
+        notes.append(f"GPS velocity from {getattr(s_vel, 'source', gps)}")
     s_pos = pick(getattr(log, "position", {}), None, "position")
     pos_t = pos = None
     if s_pos is not None and len(s_pos.t):

@@ -279,6 +279,20 @@ def _measurement(m: Any) -> Measurement:
     )
 
 
+def _as(a: Any, dtype: type[np.integer[Any]], what: str) -> np.ndarray:
+    """a as a contiguous array of dtype; values that do not fit are an error
+    (numpy's cast would wrap them silently)."""
+    arr = np.asarray(a)
+    if arr.dtype != dtype and arr.size:
+        info = np.iinfo(dtype)
+        lo, hi = arr.min(), arr.max()
+        if not (lo >= info.min and hi <= info.max):
+            raise OrvsError(f"{what}: values {lo}..{hi} do not fit {np.dtype(dtype).name}")
+        if arr.dtype.kind == "f" and not np.array_equal(arr, np.rint(arr)):
+            raise OrvsError(f"{what}: expected integers, got fractional values")
+    return np.ascontiguousarray(arr, dtype=dtype)
+
+
 def _frame_to_c(frame: Frame, cf: Any) -> None:
     ffi, lib = _core()
     n = len(frame.values)
@@ -289,9 +303,9 @@ def _frame_to_c(frame: Frame, cf: Any) -> None:
         )
     if n > MAX_SAMPLES:
         raise OrvsError(f"frame {frame.seq}: {n} samples, at most {MAX_SAMPLES} fit a frame")
-    ch = np.ascontiguousarray(frame.channels, dtype=np.uint8)
-    val = np.ascontiguousarray(frame.values, dtype=np.uint16)
-    t = np.ascontiguousarray(frame.t_ns, dtype=np.uint32)
+    ch = _as(frame.channels, np.uint8, f"frame {frame.seq}: channels")
+    val = _as(frame.values, np.uint16, f"frame {frame.seq}: values")
+    t = _as(frame.t_ns, np.uint32, f"frame {frame.seq}: t_ns")
     lib.orvs_py_frame_set(
         cf,
         int(frame.t0_us),
@@ -353,7 +367,7 @@ class Core:
         self.table_error = 0
         self.frame_end_ns = 0
         self._seq = 0
-        self._ramp: dict[tuple[int, int], np.ndarray] = {}
+        self._ramp: dict[tuple[int, int, bytes], tuple[np.ndarray, np.ndarray]] = {}
         if table is not None:
             self.load_table(table)
 
@@ -423,15 +437,18 @@ class Core:
         lib.orvs_plan_begin(self._cfg, self._plan, seg)
         while True:
             n, per, nch = int(seg.n_conv), int(seg.period_ns), int(seg.nch)
-            key = (n, per)
-            ramp = self._ramp.get(key)
-            if ramp is None:
-                ramp = self._ramp[key] = np.arange(n, dtype=np.int64) * per
-            chans = np.resize(np.array([seg.ch[i] for i in range(nch)], dtype=np.uint8), n)
+            key = (n, per, bytes(ffi.buffer(seg.ch))[:nch])
+            cached = self._ramp.get(key)
+            if cached is None:
+                ramp = np.arange(n, dtype=np.int64) * per
+                chans = np.resize(np.frombuffer(key[2], dtype=np.uint8), n)
+                ramp.flags.writeable = chans.flags.writeable = False  # shared across calls
+                cached = self._ramp[key] = (ramp, chans)
+            ramp, chans = cached
             vals = np.asarray(sample_fn(chans, t + ramp))
             if vals.shape != (n,):
                 raise OrvsError(f"sample_fn returned shape {vals.shape}, expected ({n},)")
-            vals = np.ascontiguousarray(vals, dtype=np.uint16)
+            vals = _as(vals, np.uint16, "sample_fn result (ADC codes)")
             lib.orvs_py_append(cf, seg, t - base, ffi.from_buffer("uint16_t[]", vals), n)
             t += n * per
             if not lib.orvs_plan_next(self._cfg, self._plan, cf, seg):

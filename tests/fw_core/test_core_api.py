@@ -189,6 +189,18 @@ def test_frame_errors(dsp):
         core.process(bad)
     with pytest.raises(OrvsError, match="shape"):
         core.acquire(lambda ch, t: np.zeros(3, np.uint16), 0)
+    # ADC codes that do not fit 16 bits are refused, not wrapped
+    with pytest.raises(OrvsError, match="do not fit uint16"):
+        core.acquire(lambda ch, t: np.full(len(ch), 70000.0), 0)
+    with pytest.raises(OrvsError, match="do not fit uint16"):
+        core.acquire(lambda ch, t: np.full(len(ch), -1), 0)
+    with pytest.raises(OrvsError, match="fractional"):
+        core.acquire(lambda ch, t: np.full(len(ch), 3.5), 0)
+    _, m = core.acquire(lambda ch, t: np.full(len(ch), 32768.0), 0)  # float codes are fine
+    assert m.status & dsp.Status.NO_SIGNAL_X
+    ch = np.array([1, 300], dtype=np.int64)
+    with pytest.raises(OrvsError, match="channels"):
+        core.process(dsp.Frame(0, 9, ch, np.zeros(2, np.uint16), np.zeros(2, np.uint32)))
 
 
 def test_missing_binding_says_make_host(dsp, monkeypatch):

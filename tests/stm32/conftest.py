@@ -194,19 +194,24 @@ def regs(repo: Path) -> Header:
 # ---- sample windows and a table for the emulated and monitored runs ----------
 
 
-def make_windows(path: Path, n_frames: int, saturate: tuple[int, ...] = ()) -> int:
+def make_windows(
+    path: Path, n_frames: int, saturate: tuple[int, ...] = (), plan: int | None = None
+) -> int:
     """Write an .orvw of n_frames acquired by the firmware's own plan (orvs.dsp
     Core.acquire, back to back with 7 ms idle): a 1 kHz square-wave beacon with
     amplitudes that sweep the angles, stage 2 at 1/stage_gain_ratio of stage 3,
     deterministic noise. In the frames listed in `saturate` the beacon is three
     times brighter, so the X stage-3 pair clips and the plan samples X at stage 2
-    until it would not. Returns the plan used."""
+    until it would not (the thesis plan: within the same frame). `plan`: the
+    ORVS_PLAN to acquire with (default: the board's). Returns the plan used."""
     import numpy as np
 
     from orvs import dsp
     from orvs.windows import Frame, write_windows
 
     cfg = dsp.CoreConfig.default()
+    if plan is not None:
+        cfg = cfg.replace(plan=plan)
     core = dsp.Core(cfg)
     rng = np.random.default_rng(4)
     state = {"i": 0}
@@ -253,6 +258,8 @@ def make_table(path: Path, table_id: int = 0x5EED) -> bytes:
 QEMU_FRAMES = 24
 QEMU_SATURATED = (5, 6, 13)
 QEMU_TABLE_ID = 0x5EED
+QEMU_THESIS_FRAMES = 12  # replay set 1: the thesis plan (X3 [X2] Y3 [Y2] per frame)
+QEMU_THESIS_SATURATED = (3, 8)
 
 
 def _write_if_changed(path: Path, data: bytes) -> None:
@@ -274,18 +281,21 @@ def arm_images(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str
     bdir = repo / "build" / "stm32-test"
     bdir.mkdir(parents=True, exist_ok=True)
     windows, table = bdir / "replay.orvw", bdir / "table.orvc"
+    thesis = bdir / "replay_thesis.orvw"
     make_windows(tmp / "replay.orvw", QEMU_FRAMES, saturate=QEMU_SATURATED)
+    make_windows(tmp / "replay_thesis.orvw", QEMU_THESIS_FRAMES, QEMU_THESIS_SATURATED, plan=0)
     make_table(tmp / "table.orvc", QEMU_TABLE_ID)
     toolchain = repo / "orvs_fw" / "ports" / "stm32f4" / "toolchain-arm-none-eabi.cmake"
     cfg = [
         "cmake", "-S", str(repo / "orvs_fw"), "-B", str(bdir / "build"), "-G", "Ninja",
         "-DCMAKE_BUILD_TYPE=MinSizeRel", f"-DCMAKE_TOOLCHAIN_FILE={toolchain}",
-        f"-DPython3_EXECUTABLE={sys.executable}", f"-DORVS_QEMU_WINDOWS={windows}",
+        f"-DPython3_EXECUTABLE={sys.executable}", f"-DORVS_QEMU_WINDOWS={windows};{thesis}",
         f"-DORVS_QEMU_TABLE={table}",
     ]  # fmt: skip
     with open(bdir / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         _write_if_changed(windows, (tmp / "replay.orvw").read_bytes())
+        _write_if_changed(thesis, (tmp / "replay_thesis.orvw").read_bytes())
         _write_if_changed(table, (tmp / "table.orvc").read_bytes())
         for cmd in (cfg, ["cmake", "--build", str(bdir / "build")]):
             r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
@@ -293,6 +303,7 @@ def arm_images(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str
     port = bdir / "build" / "ports" / "stm32f4"
     return {
         "windows": windows,
+        "windows_thesis": thesis,
         "table": table,
         "elf": port / "orvs_fw.elf",
         "qemu_elf": port / "orvs_fw_qemu.elf",

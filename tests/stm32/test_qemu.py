@@ -222,3 +222,33 @@ def test_vector_table_points_at_the_handlers(arm_images: dict[str, Path], tmp_pa
     others = [int(v) for i, v in enumerate(vec) if i not in want and i not in (0, 4, 5, 6) and
               i not in (7, 8, 9, 10, 13)]  # fmt: skip
     assert set(others) == {sym["Default_Handler"] | 1}
+
+
+def test_qemu_thesis_plan_multi_segment_frames_equal_host_port(
+    arm_images: dict[str, Path], tmp_path: Path, stm32: ModuleType
+) -> None:
+    """Replay set 1 (thesis plan, from its window header): each frame is X3, then
+    X2 only when X3 clipped, then Y3, decided by orvs_plan_next on the MCU from
+    the samples so far; the stream equals the host port's as above."""
+    out = tmp_path / "thesis.bin"
+    r = run_qemu(arm_images["qemu_elf"], out, "windows=1")
+    assert r.returncode == 0, r.stderr
+    host_out = tmp_path / "thesis_host.bin"
+    h = subprocess.run(
+        [str(paths.host_binary()), "--windows", str(arm_images["windows_thesis"]),
+         "--out", str(host_out), "--quiet",
+         "--table-file", str(shutil.copy(arm_images["table"], tmp_path / "t.orvc"))],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert h.returncode == 0, h.stderr
+    q = fields(protocol.parse(out.read_bytes()), protocol.MEASUREMENT)
+    hm = fields(protocol.parse(host_out.read_bytes()), protocol.MEASUREMENT)
+    assert len(hm) == stm32.QEMU_THESIS_FRAMES and len(q) == len(hm)
+    assert all(m["plan"] == 0 for m in q)
+    for mq, mh in zip(q, hm, strict=True):
+        assert mq["status"] & OVERRUN == 0, "replay found the plan's segments differ"
+        mq["status"] &= ~CLOCK_FALLBACK
+        assert_same_measurement(mq, mh)
+    # X and Y 2.1 ms apart (thesis design limit 5), and stage 2 inside a frame.
+    assert all(abs(m["xy_skew_us"]) > 2000 for m in q)
+    assert 2 in {m["stage_x"] for m in q}

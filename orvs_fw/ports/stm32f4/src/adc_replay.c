@@ -8,6 +8,7 @@
 
 typedef struct {
     uint32_t frame;     /* next replay frame */
+    uint32_t end;       /* one past the selected set's last frame */
     uint32_t pos;       /* next sample within the current frame */
     const orvs_replay_frame_t *cur;
     orvs_adc_stats_t st;
@@ -15,17 +16,27 @@ typedef struct {
 
 static orvs_replay_t g_r;
 
+int orvs_replay_select(uint32_t k)
+{
+    if (k >= orvs_replay_nsets) {
+        g_r.frame = g_r.end = 0;
+        return -1;
+    }
+    g_r.frame = orvs_replay_sets[k].first_frame;
+    g_r.end = g_r.frame + orvs_replay_sets[k].nframes;
+    return (int)orvs_replay_sets[k].plan;
+}
+
 void orvs_adc_init(const orvs_clock_t *clk)
 {
     (void)clk;
-    g_r.frame = 0;
     g_r.cur = 0;
     g_r.st.replay = 1;
 }
 
 int orvs_adc_frame_begin(orvs_frame_t *f)
 {
-    if (g_r.frame >= orvs_replay_nframes) return 0;
+    if (g_r.frame >= g_r.end) return 0;
     g_r.cur = &orvs_replay_frames[g_r.frame++];
     g_r.pos = 0;
     f->t0_us = g_r.cur->t0_us;

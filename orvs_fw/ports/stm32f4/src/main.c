@@ -17,6 +17,7 @@
 #include "usart.h"
 #include "orvs_app/app.h"
 #ifdef ORVS_QEMU
+#include "replay.h"
 #include "semihost.h"
 #endif
 
@@ -117,10 +118,16 @@ int main(void)
     /* Test hooks from QEMU's -append: "budget=US" (loop budget), "fault=N". QEMU
      * prefixes the kernel's path, which can be long: a static buffer. */
     static char cmdline[512];
+    uint32_t set = 0;
     if (orvs_semihost_cmdline(cmdline, sizeof cmdline) == 0) {
         period_us = orvs_semihost_arg(cmdline, "budget", period_us);
         fault_after = orvs_semihost_arg(cmdline, "fault", 0u);
+        set = orvs_semihost_arg(cmdline, "windows", 0u);
     }
+    /* The window file's plan applies before the first frame, as in the host port. */
+    int plan = orvs_replay_select(set);
+    if (plan >= 0 && plan < (int)ORVS_PLAN_COUNT)
+        (void)orvs_app_param_set(&p->app, "ORVS_PLAN", (float)plan);
 #endif
     orvs_loop_budget_init(&p->lb, orvs_cycles_per_us(), period_us);
     uint64_t slot_us = orvs_time_us();

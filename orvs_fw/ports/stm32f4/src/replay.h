@@ -14,8 +14,19 @@ typedef struct {
     uint16_t flags;
 } orvs_replay_frame_t;
 
+typedef struct {
+    uint32_t first_frame;
+    uint32_t nframes;
+    uint32_t plan;     /* ORVS_PLAN_* from the window file's header, 255 = not stated */
+} orvs_replay_set_t;
+
 extern const orvs_replay_frame_t orvs_replay_frames[];
 extern const orvs_sample_t orvs_replay_samples[];
-extern const uint32_t orvs_replay_nframes;
+extern const orvs_replay_set_t orvs_replay_sets[];
+extern const uint32_t orvs_replay_nsets;
+
+/* Select set k (QEMU command line "windows=K"); returns its plan (255: none) or
+ * -1 when there is no such set (then nothing is replayed). */
+int orvs_replay_select(uint32_t k);
 
 #endif

@@ -70,7 +70,8 @@ typedef struct {
     uint32_t frames;          /* frames given to orvs_app_on_frame */
     uint32_t measurements;    /* ORVS_MEASUREMENT messages sent */
     uint32_t overruns;        /* frames flagged ORVS_FRAME_OVERRUN (+ port-reported) */
-    uint32_t bad_frames;      /* frames the core flagged BAD_INPUT (+ port-reported reader rejects) */
+    uint32_t bad_frames;      /* port-reported rejects (orvs_app_count_bad_frame); ORVS_STATUS.bad_frames
+                                 adds the core's count (app->core.bad_frames: BAD_INPUT or OVERRUN) */
     uint32_t bad_mavlink;     /* = rx_crc_errors + rx_parse_errors + rx_refused (ORVS_STATUS.bad_mavlink) */
     uint32_t rx_packets;      /* MAVLink packets with a good CRC */
     uint32_t rx_crc_errors;   /* bad CRC or unknown (foreign) message id */

@@ -120,7 +120,7 @@ static void test_round_trip_lookup(void)
     for (int k = 0; k < 2000; k++) {
         double xm = -1.0 + 2.0 * ((k * 7919) % 10007) / 10006.0;
         double ym = -1.0 + 2.0 * ((k * 104729) % 10009) / 10008.0;
-        double ox, oy;
+        double ox = 0.0, oy = 0.0;
         oracle(buf, NX, NY, -1.0, 1.0, xm, ym, &ox, &oy);
         CHECK_EQ_INT(orvs_caltable_lookup(&t, (float)xm, (float)ym, &ax, &ay), 0);
         CHECK_NEAR(ax, ox, 2e-6);

@@ -53,7 +53,8 @@ static void make_table(uint8_t *buf, int nx, int ny, float lo, float hi)
     wr32(buf + 44, 0u);
     for (int j = 0; j < ny; j++)
         for (int i = 0; i < nx; i++) {
-            double xm = lo + (hi - lo) * i / (nx - 1), ym = lo + (hi - lo) * j / (ny - 1);
+            double xm = (double)(lo + (hi - lo) * (float)i / (float)(nx - 1));
+            double ym = (double)(lo + (hi - lo) * (float)j / (float)(ny - 1));
             wrf(buf + 48 + 8 * (j * nx + i), (float)node_ax(xm, ym));
             wrf(buf + 48 + 8 * (j * nx + i) + 4, (float)node_ay(xm, ym));
         }

@@ -41,7 +41,7 @@ static void test_lockin_amplitude_phase_offset(void)
                 CHECK_NEAR(ey.amp[0], 500.0, 500.0 * 0.005);
                 CHECK_NEAR(ey.amp[1], 2500.0, 2500.0 * 0.005);
                 /* the ratio is what matters: tighter */
-                double xm = (ex.amp[0] - ex.amp[1]) / (ex.amp[0] + ex.amp[1]);
+                double xm = (double)((ex.amp[0] - ex.amp[1]) / (ex.amp[0] + ex.amp[1]));
                 /* harmonics 11+ alias above the per-channel Nyquist (23.5 kHz per
                  * channel in the simultaneous plan): ~5e-4 left, 0.008 deg */
                 CHECK_NEAR(xm, 1800.0 / 4200.0, 8e-4);
@@ -130,7 +130,7 @@ static void noise_check(int estimator, int plan)
             orvs_demod_rectified(&f, 1, 2, cfg.sat_low, cfg.sat_high, &e);
             orvs_demod_rectified_noise(&f, 1, 2, 1000.0f, &e);
         }
-        double a = e.amp[0] + e.amp[1];
+        double a = (double)(e.amp[0] + e.amp[1]);
         s += a;
         s2 += a * a;
         nv += (double)e.noise_var;

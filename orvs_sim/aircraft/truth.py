@@ -173,12 +173,21 @@ def simulate_truth(cfg: TruthConfig, rate_hz: float = 200.0) -> Truth:
     px, py, pz = (float(x) for x in pos)
     vx, vy, vz = (float(x) for x in vel)
 
-    out_pos = np.empty((n, 3))
-    out_vel = np.empty((n, 3))
-    out_q = np.empty((n, 4))
-    out_w = np.empty((n, 3))
-    out_a = np.empty((n, 3))
-    out_f = np.empty((n, 3))
+    rows: list[tuple[float, ...]] = []  # one row per step; Python lists are faster than numpy rows
+    append = rows.append
+    atan2, asin, sin, cos, tan, sqrt, atan = (
+        math.atan2,
+        math.asin,
+        math.sin,
+        math.cos,
+        math.tan,
+        math.sqrt,
+        math.atan,
+    )
+    legs = cfg.pattern == "legs"
+    turn_lim = math.radians(150.0)
+    pi = math.pi
+    roll_tau, roll_gain, dihedral = af.roll_tau_s, af.roll_gain, af.dihedral
     wind_l = wind.tolist()
     pg_l = p_gust.tolist()
 
@@ -207,37 +216,37 @@ def simulate_truth(cfg: TruthConfig, rate_hz: float = 200.0) -> Truth:
         ub = r00 * an + r10 * ae + r20 * ad
         vb = r01 * an + r11 * ae + r21 * ad
         wb = r02 * an + r12 * ae + r22 * ad
-        va = math.sqrt(ub * ub + vb * vb + wb * wb)
-        alpha = math.atan2(wb, ub)
-        beta = math.asin(max(-1.0, min(1.0, vb / va)))
+        va = sqrt(ub * ub + vb * vb + wb * wb)
+        alpha = atan2(wb, ub)
+        beta = asin(max(-1.0, min(1.0, vb / va)))
         qr = (va / v0) ** 2
 
         # Autopilot: course/heading -> bank command; altitude -> load factor.
-        phi = math.atan2(r21, r22)
-        theta = -math.asin(max(-1.0, min(1.0, r20)))
+        phi = atan2(r21, r22)
+        theta = -asin(max(-1.0, min(1.0, r20)))
         tk = k * dt
-        if cfg.pattern == "legs":
-            if tk - leg_t0 > cfg.leg_s + (math.pi * r_turn / v0 if leg else 0.0):
+        if legs:
+            if tk - leg_t0 > cfg.leg_s + (pi * r_turn / v0 if leg else 0.0):
                 leg, leg_t0 = leg + 1, tk
-            chi_d = chi_l + math.pi * (leg % 2)
-            chi = math.atan2(ae, an)
+            chi_d = chi_l + pi * (leg % 2)
+            chi = atan2(ae, an)
         else:
             ox, oy, chi_ln = lines[leg % 2]
-            dn, de = math.cos(chi_ln), math.sin(chi_ln)
+            dn, de = cos(chi_ln), sin(chi_ln)
             s = (px - ox) * dn + (py - oy) * de
             if s > half:
                 leg += 1
                 ox, oy, chi_ln = lines[leg % 2]
-                dn, de = math.cos(chi_ln), math.sin(chi_ln)
+                dn, de = cos(chi_ln), sin(chi_ln)
             e = -(px - ox) * de + (py - oy) * dn  # right of the line is positive
-            chi_d = chi_ln - chi_inf * (2 / math.pi) * math.atan(k_e * e)
-            chi = math.atan2(vy, vx)
+            chi_d = chi_ln - chi_inf * (2 / pi) * atan(k_e * e)
+            chi = atan2(vy, vx)
         err = _wrap(chi_d - chi)
-        if abs(err) > math.radians(150.0):
+        if abs(err) > turn_lim:
             err = abs(err)  # turn around to the right
         phi_c = max(-bank_max, min(bank_max, k_chi * err))
         h = bz - pz
-        n_c = 1.0 / max(math.cos(phi), 0.3) + (0.8 * (h_cmd - h) - 1.2 * (-vz)) / G
+        n_c = 1.0 / max(cos(phi), 0.3) + (0.8 * (h_cmd - h) - 1.2 * (-vz)) / G
         n_c = max(0.3, min(2.5, n_c))
         alpha_c = alpha0 * n_c / qr
 
@@ -252,19 +261,14 @@ def simulate_truth(cfg: TruthConfig, rate_hz: float = 200.0) -> Truth:
         a_d = r20 * fx + r21 * fy + r22 * fz + G
 
         # Attitude dynamics (rates about body axes).
-        psid = G * math.tan(phi) / va
-        q_c = psid * math.sin(phi) * math.cos(theta)
-        r_c = psid * math.cos(phi) * math.cos(theta)
-        dp = -(wp - pg_l[k]) / af.roll_tau_s + af.roll_gain * (phi_c - phi) - af.dihedral * beta
+        psid = G * tan(phi) / va
+        q_c = psid * sin(phi) * cos(theta)
+        r_c = psid * cos(phi) * cos(theta)
+        dp = -(wp - pg_l[k]) / roll_tau + roll_gain * (phi_c - phi) - dihedral * beta
         dqr = -pw2 * (alpha - alpha_c) - pd * (wq - q_c)
         dr = yw2 * beta - yd * (wr - r_c)
 
-        out_pos[k] = (px, py, pz)
-        out_vel[k] = (vx, vy, vz)
-        out_q[k] = (q0, q1, q2, q3)
-        out_w[k] = (wp, wq, wr)
-        out_a[k] = (a_n, a_e, a_d)
-        out_f[k] = (fx, fy, fz)
+        append((px, py, pz, vx, vy, vz, q0, q1, q2, q3, wp, wq, wr, a_n, a_e, a_d, fx, fy, fz))
 
         # Integrate: translation exact for constant accel, rotation exact for constant rate.
         px += vx * dt + 0.5 * a_n * dt * dt
@@ -273,10 +277,10 @@ def simulate_truth(cfg: TruthConfig, rate_hz: float = 200.0) -> Truth:
         vx += a_n * dt
         vy += a_e * dt
         vz += a_d * dt
-        wn_ = math.sqrt(wp * wp + wq * wq + wr * wr)
+        wn_ = sqrt(wp * wp + wq * wq + wr * wr)
         if wn_ > 1e-12:
             ha = 0.5 * wn_ * dt
-            c, s_ = math.cos(ha), math.sin(ha) / wn_
+            c, s_ = cos(ha), sin(ha) / wn_
             ex, ey, ez = wp * s_, wq * s_, wr * s_
             q0, q1, q2, q3 = (
                 q0 * c - q1 * ex - q2 * ey - q3 * ez,
@@ -284,7 +288,7 @@ def simulate_truth(cfg: TruthConfig, rate_hz: float = 200.0) -> Truth:
                 q0 * ey - q1 * ez + q2 * c + q3 * ex,
                 q0 * ez + q1 * ey - q2 * ex + q3 * c,
             )
-            nq = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
+            nq = sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
             q0, q1, q2, q3 = q0 / nq, q1 / nq, q2 / nq, q3 / nq
         wp += dp * dt
         wq += dqr * dt
@@ -292,5 +296,8 @@ def simulate_truth(cfg: TruthConfig, rate_hz: float = 200.0) -> Truth:
         if not math.isfinite(px + vx + q0 + wp):
             raise OrvsError(f"truth simulation diverged at t={tk:.2f} s (check Airframe/config)")
 
-    t = np.arange(n) * dt
-    return Truth(t, out_pos, out_vel, out_q, out_w, out_a, out_f, wind, cfg)
+    t = np.arange(n, dtype=np.float64) * dt
+    a = np.array(rows, dtype=np.float64)
+    return Truth(
+        t, a[:, 0:3], a[:, 3:6], a[:, 6:10], a[:, 10:13], a[:, 13:16], a[:, 16:19], wind, cfg
+    )

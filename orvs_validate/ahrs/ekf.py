@@ -318,6 +318,7 @@ def run_ekf(
         accel_model = "gravity_only"
     else:
         tv = inp.gps_t - e.gps_latency_s
+        assert inp.gps_vel is not None  # check_inputs pairs them
         vel = inp.gps_vel
         ok = _bracket_ok(t, tv, e.gps_max_gap_s)
         dtg = np.diff(tv)

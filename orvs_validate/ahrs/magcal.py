@@ -63,8 +63,8 @@ class Diversity:
     warnings: list[str] = field(default_factory=list)
 
 
-def _check(h: npt.ArrayLike, what: str) -> ArrayF:
-    h = np.asarray(h, float)
+def _check(h_in: npt.ArrayLike, what: str) -> ArrayF:
+    h: ArrayF = np.asarray(h_in, float)
     if h.ndim != 2 or h.shape[1] != 3:
         raise OrvsError(f"{what}: expected magnetometer samples of shape (n, 3), got {h.shape}")
     ok = np.isfinite(h).all(axis=1)

@@ -53,13 +53,16 @@ def run_bench(
 ) -> dict[str, Any]:
     from link_budget import analytic, stages
     from link_budget.sweep import (
+        SAT_TOLERANCE,
         Config,
         SweepSpec,
         default_configs,
         gap_to_bound_db,
+        gap_to_bound_db_max,
         high_power_excess_db,
         phase_floor,
         power_for_sigma,
+        reported_sigma_ratio,
         run_sweep,
         sweep_object,
     )
@@ -92,7 +95,7 @@ def run_bench(
 
     def bound_row(rows: list[Any]) -> float | None:
         return power_for_sigma(
-            rows, value=lambda r: r.crb_deg if r.saturated_fraction == 0 else None
+            rows, value=lambda r: r.crb_deg if r.saturated_fraction < SAT_TOLERANCE else None
         )
 
     phi_thesis = power_for_sigma(res[thesis_cfg.label])
@@ -101,7 +104,11 @@ def run_bench(
         rows = res[c.label]
         phi = power_for_sigma(rows)
         bphi = bound_row(rows)
-        unsat = [r.power_density_w_m2 for r in rows if r.sigma_deg and r.saturated_fraction == 0]
+        unsat = [
+            r.power_density_w_m2
+            for r in rows
+            if r.sigma_deg and r.saturated_fraction < SAT_TOLERANCE
+        ]
         hp = high_power_excess_db(rows)
         results.append(
             {
@@ -117,6 +124,8 @@ def run_bench(
                 else phi_thesis / phi,
                 "bound_power_density_for_0p1deg_mw_m2": None if bphi is None else bphi * 1e3,
                 "gap_to_bound_db": gap_to_bound_db(rows),
+                "gap_to_bound_db_max": gap_to_bound_db_max(rows),
+                "core_reported_sigma_over_measured": reported_sigma_ratio(rows),
                 "high_power_excess_db": hp,
                 "noise_floor_at_high_power": None if hp is None else bool(hp > 1.0),
                 "max_unsaturated_power_mw_m2": max(unsat) * 1e3 if unsat else None,
@@ -147,6 +156,7 @@ def run_bench(
                 floors.append({"plan": plan, "estimator": est, "power_density_mw_m2": p_mw, **fl})
     sweep = sweep_object(fe, spec, res)
     sweep_t = sweep_object(fe, spec_t, res_t)
+    speed = model_speed_us(fe)
     obj: dict[str, Any] = {
         "variant": BENCH_VARIANT,
         "n_per_point": n,
@@ -171,6 +181,7 @@ def run_bench(
             },
         },
         "eq67_over_simulated": eq67,
+        "model_us_per_frame": speed,
         "phase_floor": floors,
         "analytic": {
             "min_power_density_thesis_rule_no_loss_uw_m2": analytic.min_power_density_w_m2(fe)
@@ -190,6 +201,28 @@ def run_bench(
     return obj
 
 
+def model_speed_us(fe: FrontEnd, frames: int = 300) -> dict[str, float]:
+    """Wall time of FrontEndModel.sample for one frame [us]: a simultaneous-plan
+    frame (200 samples, 4 channels) and a thesis-plan pair window (198 samples)."""
+    import time
+
+    from link_budget.timedomain import FrontEndModel
+
+    per = round(1e9 / fe.adc.throughput_sps)
+    out = {}
+    for name, chans in (("simultaneous_200", (1, 3, 2, 4)), ("thesis_pair_198", (1, 2))):
+        n = 200 if len(chans) == 4 else 198
+        ch = np.resize(np.array(chans, dtype=np.uint8), n)
+        ramp = np.arange(n, dtype=np.int64) * per
+        m = FrontEndModel(fe, seed=0, variant=BENCH_VARIANT)
+        m.sample(ch, ramp + 10**9, 0.0, 0.0, 0.5e-3)
+        t0 = time.perf_counter()
+        for k in range(1, frames + 1):
+            m.sample(ch, ramp + 10**9 + k * 2_200_000, 0.0, 0.0, 0.5e-3)
+        out[name] = (time.perf_counter() - t0) / frames * 1e6
+    return out
+
+
 def format_table(obj: dict[str, Any]) -> str:
     def f(v: Any, fmt: str) -> str:
         return "--" if v is None else format(v, fmt)
@@ -198,7 +231,7 @@ def format_table(obj: dict[str, Any]) -> str:
         f"Fig. 6.8 bench: model variant '{obj['variant']}', {obj['n_per_point']} measurements per point, "
         "50 Hz output, beacon on axis",
         f"{'plan':13s} {'estimator':9s} {'win':>3s} {'mW/m^2@0.1deg':>13s} {'vs thesis':>9s} "
-        f"{'bound':>7s} {'gap dB':>6s} {'hi-P dB':>7s} {'range A':>8s} {'range B':>8s}",
+        f"{'bound':>7s} {'gap dB':>6s} {'max':>5s} {'hi-P dB':>7s} {'rep/meas':>8s} {'range A':>8s} {'range B':>8s}",
     ]
     for r in obj["results"]:
         rng = r["range_m_for_0p1deg"]
@@ -206,7 +239,9 @@ def format_table(obj: dict[str, Any]) -> str:
             f"{r['plan']:13s} {r['estimator']:9s} {r['windows_averaged']:3d} "
             f"{f(r['power_density_for_0p1deg_mw_m2'], '.3f'):>13s} {f(r['ratio_to_thesis_config'], '.2f'):>9s} "
             f"{f(r['bound_power_density_for_0p1deg_mw_m2'], '.3f'):>7s} {f(r['gap_to_bound_db'], '.2f'):>6s} "
-            f"{f(r['high_power_excess_db'], '.1f'):>7s} {f(rng.get('A'), '.0f'):>7s}m {f(rng.get('B'), '.0f'):>7s}m"
+            f"{f(r['gap_to_bound_db_max'], '.2f'):>5s} {f(r['high_power_excess_db'], '.1f'):>7s} "
+            f"{f(r['core_reported_sigma_over_measured'], '.2f'):>8s} "
+            f"{f(rng.get('A'), '.0f'):>7s}m {f(rng.get('B'), '.0f'):>7s}m"
             + ("  <- thesis config" if r["is_thesis_config"] else "")
         )
     v = obj["variants"]
@@ -227,6 +262,9 @@ def format_table(obj: dict[str, Any]) -> str:
             f"  {fl['plan']:13s} {fl['estimator']:9s} at {fl['power_density_mw_m2']:5g} mW/m^2: "
             f"{fl['sigma_xm']:.2e} ({fl['sigma_deg']:.4f} deg)"
         )
+    sp = obj.get("model_us_per_frame", {})
+    if sp:
+        lines.append("model cost per frame: " + ", ".join(f"{k} {v:.0f} us" for k, v in sp.items()))
     if "elapsed_s" in obj:
         lines.append(f"elapsed {obj['elapsed_s']:.0f} s")
     return "\n".join(lines)

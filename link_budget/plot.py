@@ -34,7 +34,7 @@ def plot_sweep(fe: FrontEnd, sweep: dict[str, Any], out: Path, *, title: str | N
     if phis.size == 0:
         raise OrvsError("sweep results hold no power densities")
     grid = np.geomspace(phis.min(), phis.max(), 200)
-    fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    fig, ax = plt.subplots(figsize=(10.5, 5.6))
     pred = np.degrees(analytic.angle_sigma_rad(fe, grid, filter_loss=True, gains="stated"))
     ax.plot(grid * 1e3, pred, "k-", lw=1.6, label="Predicted (Eq. 6.7, 300 uV, 10 dB loss)")
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -84,7 +84,7 @@ def plot_sweep(fe: FrontEnd, sweep: dict[str, Any], out: Path, *, title: str | N
         title or f"Angle noise vs power density (Fig. 6.8), model variant '{variant}', 50 Hz output"
     )
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=6.5, loc="lower left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")

@@ -40,6 +40,9 @@ from orvs.errors import OrvsError
 PLANS = ("thesis", "simultaneous")
 ESTIMATORS = ("rectified", "lockin")
 T0_NS = 1_000_000_000  # start 1 s after boot
+# A point counts as unsaturated when fewer than this fraction of its outputs were
+# saturated (the first frame may clip before the plan switches to stage 2).
+SAT_TOLERANCE = 0.05
 
 
 @dataclass(frozen=True)
@@ -479,8 +482,26 @@ def gap_to_bound_db(rows: Sequence[PointResult]) -> float | None:
     g = [
         20 * math.log10(r.sigma_deg / r.crb_deg)
         for r in rows
-        if r.sigma_deg and r.crb_deg and r.saturated_fraction == 0.0
+        if r.sigma_deg and r.crb_deg and r.saturated_fraction < SAT_TOLERANCE
     ]
+    return float(np.median(g)) if g else None
+
+
+def gap_to_bound_db_max(rows: Sequence[PointResult]) -> float | None:
+    """Largest 20 log10(sigma / bound) [dB] over unsaturated points whose noise is
+    below 1 deg (lower, the estimators' small-signal bias makes the unbiased
+    bound moot)."""
+    g = [
+        20 * math.log10(r.sigma_deg / r.crb_deg)
+        for r in rows
+        if r.sigma_deg and r.crb_deg and r.saturated_fraction < SAT_TOLERANCE and r.sigma_deg < 1.0
+    ]
+    return float(max(g)) if g else None
+
+
+def reported_sigma_ratio(rows: Sequence[PointResult]) -> float | None:
+    """Median over points of the core's own mean 1-sigma over the measured spread."""
+    g = [r.reported_sigma_deg / r.sigma_deg for r in rows if r.sigma_deg and r.reported_sigma_deg]
     return float(np.median(g)) if g else None
 
 
@@ -491,7 +512,7 @@ def high_power_excess_db(rows: Sequence[PointResult]) -> float | None:
     g = [
         (r.power_density_w_m2, 20 * math.log10(r.sigma_deg / r.crb_deg))
         for r in rows
-        if r.sigma_deg and r.crb_deg and r.saturated_fraction == 0.0
+        if r.sigma_deg and r.crb_deg and r.saturated_fraction < SAT_TOLERANCE
     ]
     if len(g) < 3:
         return None

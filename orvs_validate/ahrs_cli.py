@@ -330,4 +330,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(
             f"({args.runs} runs per case, {args.duration:g} s flights, {summary['elapsed_s']:.0f} s)"
         )
+        tm = summary["timing"]
+        print(
+            f"CPU per flight hour: truth (200 Hz) {tm['truth_cpu_s_per_flight_hour_200hz']:.1f} s, "
+            f"sensors {tm['sensors_cpu_s_per_flight_hour']:.1f} s, "
+            f"EKF (100 Hz IMU) {tm['ekf_cpu_s_per_flight_hour_100hz']:.1f} s"
+        )
     return 0

@@ -242,6 +242,31 @@ def aggregate(runs: list[dict[str, Any]], bp: BenchParams) -> dict[str, Any]:
     }
 
 
+def timing(duration_s: float = 60.0) -> dict[str, float]:
+    """CPU seconds per flight hour: truth at 200 Hz, sensors, the EKF at 100 Hz."""
+    import time
+
+    from orvs_sim.aircraft import TruthConfig, simulate_sensors, simulate_truth
+    from orvs_validate.ahrs.ekf import run_ekf
+    from orvs_validate.ahrs.inputs import from_sensor_data
+
+    t0 = time.process_time()
+    tr = simulate_truth(
+        TruthConfig(duration_s=duration_s, wind_mps=6.0, pattern="legs"), rate_hz=200.0
+    )
+    t1 = time.process_time()
+    sd = simulate_sensors(tr)
+    t2 = time.process_time()
+    run_ekf(from_sensor_data(sd))
+    t3 = time.process_time()
+    k = 3600.0 / duration_s
+    return {
+        "truth_cpu_s_per_flight_hour_200hz": (t1 - t0) * k,
+        "sensors_cpu_s_per_flight_hour": (t2 - t1) * k,
+        "ekf_cpu_s_per_flight_hour_100hz": (t3 - t2) * k,
+    }
+
+
 def run_bench(
     bp: BenchParams, workers: int = 2, checkpoint: Path | None = None, progress: bool = True
 ) -> dict[str, Any]:
@@ -294,7 +319,9 @@ def run_bench(
         bar.close()
         if fh:
             fh.close()
-    return aggregate([done[(t[0], t[1])] for t in tasks], bp)
+    summary = aggregate([done[(t[0], t[1])] for t in tasks], bp)
+    summary["timing"] = timing()
+    return summary
 
 
 def format_table(summary: dict[str, Any]) -> str:

@@ -70,13 +70,18 @@ def estimate_alignment(
     from scipy.optimize import least_squares
     from scipy.signal import fftconvolve
 
-    valid = sensor.valid()
+    fov = np.radians(survey.fov_half_deg)
+    valid = (
+        sensor.valid()
+        & (np.abs(sensor.angle_x) < fov)
+        & (np.abs(sensor.angle_y) < fov)
+        & (np.maximum(sensor.sigma_x, sensor.sigma_y) <= np.radians(survey.max_sigma_deg))
+    )
     if valid.sum() < survey.min_samples:
         raise OrvsError(
             f"{sensor_name}: only {int(valid.sum())} valid measurements: the beacon was never in view"
         )
     tg, gx, gy = _grid_prediction(att, pos, survey, rate_hz=100.0)
-    fov = np.radians(survey.fov_half_deg)
     inview = np.isfinite(gx) & (np.abs(gx) < fov) & (np.abs(gy) < fov)
 
     # 1. coarse lag on a 20 Hz grid

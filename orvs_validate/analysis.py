@@ -169,7 +169,10 @@ def analyse(
     # saw its one excursion at the edge of the calibrated view)
     fov = np.radians(survey.fov_half_deg)
     inside = (np.abs(sensor.angle_x) < fov) & (np.abs(sensor.angle_y) < fov)
-    usable = valid & track.ok & inside
+    # and a measurement whose own 1-sigma is larger than max_sigma_deg cannot
+    # speak to a sub-degree attitude error (weak signal at the edge of the beam)
+    sharp = np.maximum(sensor.sigma_x, sensor.sigma_y) <= np.radians(survey.max_sigma_deg)
+    usable = valid & track.ok & inside & sharp
     if not usable.any():
         raise OrvsError(
             f"{sensor_name}: {n_valid} valid measurements, but none while the log has both attitude and "

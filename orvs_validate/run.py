@@ -97,12 +97,14 @@ def run_validation(
     timing: dict[str, float] = {}
     survey = load_survey(survey_path)
     t0 = time.perf_counter()
-    log = read_log(log_path, progress=progress)
-    slog = read_log(sensor_path, progress=progress) if sensor_path is not None else None
+    names = attitude or ["log"]
+    raw = any(n != "log" for n in names)  # other attitude sources may rerun an estimator on the IMU
+    log = read_log(log_path, progress=progress, raw=raw)
+    slog = read_log(sensor_path, progress=progress, raw=False) if sensor_path is not None else None
     timing["read"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     opts = {"attitude_source": attitude_source, "progress": progress}
-    atts = _attitudes(attitude or ["log"], log, survey, opts)
+    atts = _attitudes(names, log, survey, opts)
     pos = log.position[choose(log.position, position_source, "position (GPS)", log.path)]
     analyses: dict[str, Analysis] = {}
     first = next(iter(atts.values()))

@@ -33,6 +33,7 @@ Example (every key but the beacon position has a default)::
     min_samples = 10
     max_gap_s = 0.5
     fov_half_deg = 12.0        # the housing's field of view (6.2.1)
+    max_sigma_deg = 0.5        # measurements with a larger own 1-sigma are not used
 
 A missing required key, an unknown (mistyped) key or a wrong type is one
 OrvsError naming the file and the key.
@@ -83,6 +84,7 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], object]]] = {
         "min_samples": (int, 10),
         "max_gap_s": ((int, float), 0.5),
         "fov_half_deg": ((int, float), 12.0),
+        "max_sigma_deg": ((int, float), 0.5),
     },
 }
 
@@ -111,6 +113,7 @@ class Survey:
     min_samples: int
     max_gap_s: float
     fov_half_deg: float
+    max_sigma_deg: float
     raw: dict[str, dict[str, object]] = field(default_factory=dict)
 
     def settings(self) -> dict[str, object]:
@@ -206,5 +209,6 @@ def load_survey(path: str | Path) -> Survey:
         min_samples=int(ps["min_samples"]),
         max_gap_s=float(ps["max_gap_s"]),
         fov_half_deg=float(ps["fov_half_deg"]),
+        max_sigma_deg=float(ps["max_sigma_deg"]),
         raw=vals,
     )

@@ -39,8 +39,9 @@ def sniff(path: Path) -> str:
     )
 
 
-def read_log(path: str | Path, progress: bool = True) -> FlightLog:
-    """Read any supported log. Raises OrvsError naming the file on bad input."""
+def read_log(path: str | Path, progress: bool = True, raw: bool = True) -> FlightLog:
+    """Read any supported log. Raises OrvsError naming the file on bad input.
+    ``raw=False``: a tlog's IMU/magnetometer messages are skipped (faster)."""
     path = Path(path)
     kind = sniff(path)
     t0 = time.perf_counter()
@@ -55,6 +56,6 @@ def read_log(path: str | Path, progress: bool = True) -> FlightLog:
     else:
         from orvs_validate.readers.tlog import read_tlog
 
-        log = read_tlog(path, progress)
+        log = read_tlog(path, progress, raw)
     log.read_seconds = time.perf_counter() - t0
     return log

@@ -12,7 +12,10 @@ share) map it onto the autopilot's clock, and the mapping is reported.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -95,10 +98,6 @@ def _row(m: object, ty: str) -> tuple[float, ...] | None:
 WANTED = frozenset((*ATT_TYPES, *POS_TYPES, *IMU_TYPES, SENSOR_TYPE))
 
 
-def ty_ok(m: object) -> bool:
-    return m.get_type() != "BAD_DATA"
-
-
 def _place(rx: np.ndarray, tb: np.ndarray, ap_offset: float | None) -> np.ndarray:
     """Autopilot-clock times of one message type: its own boot time if that is
     on the autopilot clock (receive - boot agrees with the autopilot's within
@@ -110,68 +109,126 @@ def _place(rx: np.ndarray, tb: np.ndarray, ap_offset: float | None) -> np.ndarra
     return rx - ap_offset
 
 
-def read_tlog(path: Path, progress: bool = True) -> FlightLog:
+@contextlib.contextmanager
+def _indexed_with(mod: object) -> Iterator[None]:
+    """pymavlink's mmap tlog reader indexes the file by message id at open, with
+    mavutil's module-global dialect: point that at ours while opening, so the
+    ORVS messages are in the index (restored afterwards)."""
+    from pymavlink import mavutil
+
+    old = mavutil.mavlink
+    mavutil.mavlink = mod
+    try:
+        yield
+    finally:
+        mavutil.mavlink = old
+
+
+def _scan(path: Path, wanted: set[str], indexed: bool, progress: bool) -> tuple[Any, ...]:
+    """One pass over the file: (rows, receive times, messages, bad frames,
+    clean, notes). ``indexed``: jump through pymavlink's mmap index (fast);
+    else parse every frame in order (robust on corrupt files). ``clean`` is
+    False when the indexed pass saw fewer wanted messages than its index lists."""
     from orvs import protocol
 
     try:
-        conn = protocol.connection(str(path), apm=True)
+        if indexed:
+            with _indexed_with(protocol.mavlink(apm=True)):
+                conn = protocol.connection(str(path), apm=True)
+        else:
+            conn = protocol.connection(str(path), apm=True)
+            if hasattr(conn, "skip_to_type"):
+                conn.skip_to_type = None  # type: ignore[assignment]
+    except OrvsError:
+        raise
     except Exception as exc:
         raise OrvsError(f"{path}: cannot open as a MAVLink tlog ({exc})") from exc
+    use_index = indexed and callable(getattr(conn, "skip_to_type", None))
     rows: dict[str, list[tuple[float, ...]]] = {k: [] for k in WANTED}
     rxs: dict[str, list[float]] = {k: [] for k in WANTED}
-    log = FlightLog(path=path, kind="tlog")
+    notes: list[str] = []
     size = path.stat().st_size
     bar = Progress(total=size, desc=f"read {path.name}", enabled=progress)
-    n_all = n_bad = 0
+    n_all = n_bad = n_got = 0
     fh = getattr(conn, "f", None)
+    stalled = 0
     try:
-        stalled = 0
         last_good: float | None = None
         while True:
-            m = conn.recv_msg()
+            if last_good is not None:
+                # pymavlink resyncs after a bad frame by scanning for a record time
+                # near the last one it saw: make that the last sane one, or a corrupt
+                # time sends the scan byte by byte through the rest of the file
+                conn._last_timestamp = last_good
+            # one typed call for every wanted type (the first typed recv_match fixes
+            # the set); the index then skips the other messages unparsed
+            m = conn.recv_match(type=wanted) if use_index else conn.recv_msg()
+            if use_index and conn.mav.total_receive_errors:
+                stalled = 1  # damaged: the frame-by-frame pass resyncs far better
+                break
             if m is None:
                 # pymavlink also returns None mid-file after a corrupt frame (its
                 # buffer then asks for 0 bytes): only the end of the file ends the log
-                pos = fh.tell() if fh is not None else size
-                if pos >= size or stalled > 100:
+                if use_index:  # the end: every indexed message of the wanted types visited
+                    done = all(
+                        conn.indexes[i] >= conn.counts[k] for i, k in enumerate(conn.type_nums)
+                    )
+                    pos = size if done else int(conn.offset)
+                else:
+                    pos = fh.tell() if fh is not None else size
+                if pos >= size or stalled > (2 if use_index else 100):  # indexed: fall back soon
                     break
                 stalled += 1
                 continue
-            stalled = 0
             n_all += 1
             ts = m._timestamp
-            if last_good is not None and abs(ts - last_good) > 3600.0:
-                # a corrupt record time: pymavlink would resync later frames to it
-                # (and scan past the whole rest of the file), so restore the last sane one
-                conn._last_timestamp = last_good
-                ts = np.nan
-            elif ty_ok(m):
-                last_good = ts
-            if n_all % 50000 == 0 and fh is not None:
-                bar.update_to(fh.tell())
             ty = m.get_type()
-            if ty not in WANTED:
-                if ty == "BAD_DATA":
-                    n_bad += 1
+            if last_good is not None and abs(ts - last_good) > 3600.0:
+                ts = np.nan  # a corrupt record time
+            elif ty != "BAD_DATA":
+                last_good = ts
+            if n_all % 50000 == 0:
+                bar.update_to(int(conn.offset) if use_index else (fh.tell() if fh else 0))
+            if ty not in wanted:
+                n_bad += ty == "BAD_DATA"
                 continue
+            n_got += 1
             r = _row(m, ty)
             if r is not None:
                 rows[ty].append(r)
                 rxs[ty].append(ts)
     except Exception as exc:
-        log.notes.append(
-            f"{path}: stopped at byte {fh.tell() if fh else '?'} ({type(exc).__name__}); kept the data before it"
+        notes.append(
+            f"{path}: stopped reading ({type(exc).__name__}: {exc}); kept the data before it"
         )
     finally:
         bar.close()
-        try:
-            conn.close()
-        except Exception:
-            pass
+    clean = True
+    if use_index:
+        expect = sum(c for k, c in conn.counts.items() if conn.id_to_name.get(k) in wanted)
+        clean = stalled == 0 and n_got >= expect
+    try:
+        conn.close()
+    except Exception:
+        pass
+    return rows, rxs, n_all, n_bad, clean, notes
+
+
+def read_tlog(path: Path, progress: bool = True, raw: bool = True) -> FlightLog:
+    """``raw=False`` skips the IMU/magnetometer messages (pymavlink's index jumps
+    over them unparsed), which is most of a log and not needed for validation.
+    A file the indexed pass finds damaged is read again frame by frame."""
+    wanted = set(WANTED) if raw else set(WANTED) - set(IMU_TYPES)
+    rows, rxs, n_all, n_bad, clean, notes = _scan(path, wanted, True, progress)
+    if not clean:
+        rows, rxs, n_all, n_bad, _, notes = _scan(path, wanted, False, progress)
+    log = FlightLog(path=path, kind="tlog", notes=notes)
     if n_all == 0 or n_all == n_bad:
         raise OrvsError(f"{path}: no MAVLink messages found (empty, corrupt or not a tlog)")
-    if n_bad:
-        log.notes.append(f"{path}: skipped {n_bad} corrupt or unknown frames")
+    if n_bad or not clean:
+        log.notes.append(
+            f"{path}: corrupt frames skipped ({n_bad} bad); every readable message kept"
+        )
 
     arr = {k: np.asarray(v, float) for k, v in rows.items() if len(v) > 1}
     rx = {k: np.asarray(rxs[k], float) for k in arr}

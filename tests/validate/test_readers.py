@@ -50,7 +50,7 @@ def test_tlog_vtol(logs_dir):
     log = read_log(logs_dir / "vtol.tlog", progress=False)
     assert log.kind == "tlog"
     assert "ATTITUDE_QUATERNION" not in log.attitude
-    assert list(log.attitude)[0] == "ATTITUDE"
+    assert next(iter(log.attitude)) == "ATTITUDE"
     att = log.attitude["ATTITUDE"]
     assert 205 < att.t[-1] - att.t[0] < 212  # about 208 s, boot-time seconds
     assert 3.5 < _rate(att.t) < 5
@@ -60,7 +60,7 @@ def test_tlog_vtol(logs_dir):
     assert {"RAW_IMU", "SCALED_IMU2"} <= set(log.imu)
     acc = log.imu["SCALED_IMU2"].accel
     assert -10.5 < np.median(acc[:20, 2]) < -9.0  # mG -> m/s^2
-    r, p_, y = euler_from_quat(att.q)
+    r, p_, _y = euler_from_quat(att.q)
     assert np.max(np.abs(np.degrees(r))) < 90
     assert log.sensor is None  # no ORVS messages in this log
 

@@ -1,0 +1,146 @@
+"""``orvs validate bench``: the issue's targets on synthetic flights.
+
+1. RTK-grade GPS flight (2 cm, no drift), bias roll +0.3 / pitch -0.2 deg:
+   recovered biases within 0.05 deg; the bound contains the true error.
+2. Thesis-grade GPS flight (0.2 m/sqrt(s) random-walk drift, 0.1 s latency),
+   survey band 0.4 m/s: the bound contains the true attitude error; the
+   biases are stated with their uncertainty; the sensor recorded separately
+   with a 1.37 s / 50 ppm clock, recovered from the data (targets 5 ms, 5 ppm).
+3. A one-hour flight (IMU 200 Hz, GPS 5 Hz, sensor 50 Hz; the statistical
+   sensor stand-in, the core would take as long as the flight to simulate)
+   processed end to end by ``orvs validate run``; read/process/report split.
+
+"The true attitude error" is what a perfect sensor and GPS would see: the
+angles predicted from the estimated attitude minus those from the true
+attitude, both at the true position, over the measurements the report used.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _true_max_error_deg(analysis: Any, truth_npz: Path) -> float:
+    tr = np.load(truth_npz)
+    t = analysis.samples.t
+    j = np.clip(np.searchsorted(tr["t_meas"], t), 1, len(tr["t_meas"]) - 1)
+    j = np.where(np.abs(tr["t_meas"][j - 1] - t) < np.abs(tr["t_meas"][j] - t), j - 1, j)
+    e = np.concatenate([tr["att_err_angle_x"][j], tr["att_err_angle_y"][j]])
+    return float(np.degrees(np.max(np.abs(e))))
+
+
+def _flight(out: Path, **kw: Any) -> dict[str, Any]:
+    from orvs_sim.flight.simulate import FlightConfig, simulate_flight
+
+    meta_p = out / "truth.json"
+    cfg = FlightConfig(**kw)
+    if meta_p.is_file():  # reuse an identical earlier synthesis
+        meta = json.loads(meta_p.read_text())
+        if meta.get("config") == json.loads(json.dumps(_cfg_dict(cfg))):
+            return meta
+    return simulate_flight(cfg, out)
+
+
+def _cfg_dict(cfg: Any) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    return asdict(cfg)
+
+
+def run_bench(out: str | Path, hour_s: float = 3600.0) -> dict[str, Any]:
+    from orvs_validate.run import run_validation
+
+    out = Path(out)
+    res: dict[str, Any] = {}
+    # 1. RTK flight
+    f1 = out / "rtk"
+    m1 = _flight(
+        f1, duration_s=600.0, gps="rtk", seed=11, sensor_model="core", separate_sensor=True
+    )
+    r1 = run_validation(
+        f1 / "flight.tlog", None, f1 / "survey.toml", f1 / "report", progress=False, rrd=False
+    )
+    a1 = next(iter(r1.analyses.values()))
+    s1 = a1.summary()
+    res["roll_bias_error_deg"] = abs(s1["roll_bias_deg"] - m1["bias_roll_deg"])
+    res["pitch_bias_error_deg"] = abs(s1["pitch_bias_deg"] - m1["bias_pitch_deg"])
+    res["rtk_roll_bias_deg"] = [s1["roll_bias_deg"], s1["roll_bias_sigma_deg"]]
+    res["rtk_pitch_bias_deg"] = [s1["pitch_bias_deg"], s1["pitch_bias_sigma_deg"]]
+    true1 = _true_max_error_deg(a1, f1 / "truth.npz")
+    res["rtk_bound_deg"] = a1.bound_deg
+    res["rtk_true_max_error_deg"] = true1
+
+    # 2. thesis-grade flight, sensor on its own clock
+    f2 = out / "thesis"
+    m2 = _flight(
+        f2, duration_s=600.0, gps="thesis", seed=12, sensor_model="core", separate_sensor=True
+    )
+    r2 = run_validation(
+        f2 / "flight.tlog",
+        f2 / "sensor.tlog",
+        f2 / "survey.toml",
+        f2 / "report",
+        progress=False,
+        rrd=False,
+    )
+    a2 = next(iter(r2.analyses.values()))
+    s2 = a2.summary()
+    true2 = _true_max_error_deg(a2, f2 / "truth.npz")
+    # the clock, recovered from the RTK flight's separate sensor log
+    r1s = run_validation(
+        f1 / "flight.tlog",
+        f1 / "sensor.tlog",
+        f1 / "survey.toml",
+        f1 / "report_sensorlog",
+        progress=False,
+        rrd=False,
+    )
+    al = next(iter(r1s.analyses.values())).alignment
+    res["clock_offset_error_ms"] = abs(al.offset_s - m1["clock_offset_s"]) * 1e3
+    res["clock_drift_error_ppm"] = abs(al.drift_ppm - m1["clock_drift_ppm"])
+    res["clock_estimate"] = {
+        "offset_s": al.offset_s,
+        "offset_sigma_ms": al.offset_sigma_s * 1e3,
+        "drift_ppm": al.drift_ppm,
+        "drift_sigma_ppm": al.drift_sigma_ppm,
+    }
+    a2c = a2.alignment  # the same clock through the thesis-grade GPS
+    res["thesis_flight_clock_error"] = {
+        "offset_ms": abs(a2c.offset_s - m2["clock_offset_s"]) * 1e3,
+        "offset_sigma_ms": a2c.offset_sigma_s * 1e3,
+        "drift_ppm": abs(a2c.drift_ppm - m2["clock_drift_ppm"]),
+        "drift_sigma_ppm": a2c.drift_sigma_ppm,
+    }
+    res["thesis_bound_deg"] = a2.bound_deg
+    res["thesis_true_max_error_deg"] = true2
+    res["thesis_roll_bias_deg"] = [s2["roll_bias_deg"], s2["roll_bias_sigma_deg"]]
+    res["thesis_pitch_bias_deg"] = [s2["pitch_bias_deg"], s2["pitch_bias_sigma_deg"]]
+    res["drift_estimate_tightening_deg"] = s2["bound_tightening_deg"]
+    res["bound_contains_truth"] = bool(
+        a1.bound_deg["thesis"] >= true1 and a2.bound_deg["thesis"] >= true2
+    )
+    res["estimated_mode_contains_truth"] = bool(
+        a1.bound_deg["estimated"] >= true1 and a2.bound_deg["estimated"] >= true2
+    )
+
+    # 3. one-hour flight, end to end
+    f3 = out / "hour"
+    t0 = time.perf_counter()
+    _flight(f3, duration_s=hour_s, gps="thesis", seed=13, sensor_model="analytic")
+    res["one_hour_synthesis_seconds"] = time.perf_counter() - t0
+    t1, c1 = time.perf_counter(), time.process_time()
+    r3 = run_validation(
+        f3 / "flight.tlog", None, f3 / "survey.toml", f3 / "report", progress=False, rrd=True
+    )
+    res["one_hour_seconds"] = time.perf_counter() - t1
+    res["one_hour_cpu_seconds"] = time.process_time() - c1  # the machine may be shared
+    res["one_hour_split_seconds"] = r3.timing_s
+    a3 = next(iter(r3.analyses.values()))
+    res["one_hour_passes"] = len(a3.passes)
+    res["one_hour_duration_s"] = hour_s
+    return res

@@ -252,3 +252,116 @@ def test_qemu_thesis_plan_multi_segment_frames_equal_host_port(
     # X and Y 2.1 ms apart (thesis design limit 5), and stage 2 inside a frame.
     assert all(abs(m["xy_skew_us"]) > 2000 for m in q)
     assert 2 in {m["stage_x"] for m in q}
+
+
+class QemuLink:
+    """The QEMU twin's USART2 on a pair of FIFOs (-chardev pipe): a reader thread
+    collects its output; write() sends MAVLink into the emulated USART RX."""
+
+    def __init__(self, elf: Path, tmp: Path, append: str) -> None:
+        import os
+        import threading
+
+        base = tmp / "usart2"
+        for suffix in (".in", ".out"):
+            os.mkfifo(f"{base}{suffix}")
+        self.out_fd = os.open(f"{base}.out", os.O_RDONLY | os.O_NONBLOCK)
+        cmd = [
+            QEMU, "-M", "netduinoplus2", "-nographic", "-monitor", "none",
+            "-semihosting-config", "enable=on,target=native", "-icount", "shift=auto",
+            "-chardev", f"pipe,id=u2,path={base}", "-serial", "null", "-serial", "chardev:u2",
+            "-kernel", str(elf), "-append", append,
+        ]  # fmt: skip
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        self.in_fd = os.open(f"{base}.in", os.O_WRONLY)  # blocks until QEMU opens it
+        self.buf = bytearray()
+        self.lock = threading.Lock()
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self) -> None:
+        import os
+        import select
+
+        while True:
+            r, _, _ = select.select([self.out_fd], [], [], 0.05)
+            if r:
+                try:
+                    chunk = os.read(self.out_fd, 65536)
+                except BlockingIOError:
+                    continue
+                if not chunk and self.proc.poll() is not None:
+                    return
+                with self.lock:
+                    self.buf += chunk
+            elif self.proc.poll() is not None:
+                return
+
+    def messages(self) -> list[Any]:
+        with self.lock:
+            return protocol.parse(bytes(self.buf))
+
+    def wait_for(self, pred: Any, timeout: float = 20.0) -> list[Any]:
+        import time
+
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            msgs = self.messages()
+            if pred(msgs):
+                return msgs
+            time.sleep(0.05)
+        raise AssertionError(f"timeout; got {[m.get_type() for m in self.messages()][-20:]}")
+
+    def write(self, data: bytes) -> None:
+        import os
+
+        os.write(self.in_fd, data)
+
+    def close(self) -> int:
+        import os
+
+        if self.proc.poll() is None:  # lingering: the test is done with it
+            self.proc.terminate()
+        rc = self.proc.wait(timeout=60)
+        self.thread.join(timeout=5)
+        os.close(self.in_fd)
+        os.close(self.out_fd)
+        return rc
+
+
+def test_qemu_mavlink_input_params_and_table_upload(
+    arm_images: dict[str, Path], tmp_path: Path, stm32: ModuleType
+) -> None:
+    """MAVLink into the emulated USART2 RX (interrupt, ring, app): PARAM_SET is
+    answered with PARAM_VALUE; a table upload is received whole and verified, and
+    storing it fails on QEMU's stub flash interface (erase/program "succeed",
+    the read-back still holds the linked table, not the new one), so the sensor
+    answers ERR_STORE and keeps its table: never a false COMMITTED."""
+    link = QemuLink(arm_images["qemu_elf"], tmp_path, "linger=60000")
+    try:
+        link.wait_for(lambda ms: any(m.get_type() == protocol.STATUS for m in ms))
+        enc = protocol.encoder()
+        link.write(enc.param_set_encode(1, 158, b"ORVS_OUT_RATE", 25.0, 9).pack(enc))
+        msgs = link.wait_for(lambda ms: any(
+            m.get_type() == protocol.PARAM_VALUE and protocol.param_id(m) == "ORVS_OUT_RATE"
+            for m in ms))  # fmt: skip
+        pv = [m for m in msgs if m.get_type() == protocol.PARAM_VALUE][-1]
+        assert pv.param_value == 25.0
+        table = stm32.make_table(tmp_path / "new.orvc", table_id=0x77)
+        assert table != arm_images["table"].read_bytes()
+        crc = int.from_bytes(table[-4:], "little")
+        link.write(enc.orvs_table_begin_encode(1, 158, len(table), crc, 0x77).pack(enc))
+        for off in range(0, len(table), protocol.TABLE_CHUNK):
+            chunk = table[off : off + protocol.TABLE_CHUNK]
+            data = chunk + bytes(protocol.TABLE_CHUNK - len(chunk))
+            link.write(enc.orvs_table_data_encode(1, 158, off, len(chunk), data).pack(enc))
+        msgs = link.wait_for(lambda ms: any(
+            m.get_type() == protocol.TABLE_ACK and m.result >= 1 for m in ms))  # fmt: skip
+        n_ack = len(msgs)
+        msgs = link.wait_for(lambda ms: any(m.get_type() == protocol.STATUS for m in ms[n_ack:]))
+    finally:
+        link.close()
+    final = [m.result for m in msgs if m.get_type() == protocol.TABLE_ACK and m.result >= 1]
+    assert final == [8], final  # ORVS_TABLE_RESULT_ERR_STORE
+    status = fields(msgs, protocol.STATUS)[-1]
+    assert status["table_id"] == TABLE_ID and status["table_state"] == 1  # the old one kept

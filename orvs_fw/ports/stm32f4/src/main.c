@@ -114,6 +114,7 @@ int main(void)
     orvs_adc_init(&p->clk);
     uint32_t period_us = ORVS_LOOP_PERIOD_US;
     uint32_t fault_after = 0;   /* QEMU test hook: fault deliberately after N frames */
+    uint32_t linger_ms = 0;     /* QEMU test hook: keep serving the link after the windows */
 #ifdef ORVS_QEMU
     /* Test hooks from QEMU's -append: "budget=US" (loop budget), "fault=N". QEMU
      * prefixes the kernel's path, which can be long: a static buffer. */
@@ -123,6 +124,7 @@ int main(void)
         period_us = orvs_semihost_arg(cmdline, "budget", period_us);
         fault_after = orvs_semihost_arg(cmdline, "fault", 0u);
         set = orvs_semihost_arg(cmdline, "windows", 0u);
+        linger_ms = orvs_semihost_arg(cmdline, "linger", 0u);
     }
     /* The window file's plan applies before the first frame, as in the host port. */
     int plan = orvs_replay_select(set);
@@ -155,7 +157,13 @@ int main(void)
         else orvs_wait_until_us(slot_us);
     }
 
-    /* Only the QEMU build gets here: final status, drain the link, exit. */
+    /* Only the QEMU build gets here: serve MAVLink input for linger_ms more (a test
+     * talks to the emulated MCU), then final status, drain the link, exit. */
+    for (uint64_t end = orvs_time_us() + (uint64_t)linger_ms * 1000u; orvs_time_us() < end;) {
+        serve_rx(p);
+        orvs_app_tick(&p->app, orvs_time_us());
+        orvs_iwdg_kick();
+    }
     orvs_app_send_status(&p->app, orvs_time_us());
     orvs_usart_flush();
 #ifdef ORVS_QEMU

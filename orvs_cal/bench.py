@@ -23,9 +23,12 @@ def run_bench(
     progress: bool = True,
     faults: list[str] | None = None,
     samples: int | None = None,
+    fast_cnc: bool = False,
 ) -> dict[str, Any]:
-    """``samples`` overrides the measurements averaged per point (tests use fewer
-    to save wall time; the bench figures use the default)."""
+    """``samples`` overrides the measurements averaged per point and
+    ``fast_cnc`` uses a small stiff machine (20 m/min, 2 m/s^2) in place of the
+    large gantry: tests use them to save wall time; the bench figures use the
+    defaults."""
     from orvs import dsp
     from orvs.caltable import CalTable
     from orvs_cal import record
@@ -43,8 +46,12 @@ def run_bench(
     cfg = Config()
     if samples is not None:
         cfg.acquire.samples = samples
+    cnc: dict[int, float] | None = None
+    if fast_cnc:
+        cfg.bench.feed_mm_min, cfg.bench.accel_mm_s2 = 20000.0, 2000.0
+        cnc = {110: 20000.0, 111: 20000.0, 120: 2000.0, 121: 2000.0}
     plan = make_plan(cfg, nx, nx, 11.5, heldout)
-    with virtual_bench(faults=faults) as bench:
+    with virtual_bench(faults=faults, cnc_settings=cnc) as bench:
         run_plan(plan, rec_path, bench, resume=False, home=False, unlock=True, progress=progress)
         s = fit_record(rec_path, out / "fit")
         s13 = fit_record(rec_path, out / "fit13", grid_step=2) if nx == 25 else None

@@ -32,15 +32,17 @@ def virtual_bench(
     realtime: bool = False,
     seed: int = 1,
     faults: list[str] | None = None,
+    cnc_settings: dict[int, float] | None = None,
 ) -> Iterator[Bench]:
-    """Start the virtual bench (orvs_sim) for the length of a with-block."""
+    """Start the virtual bench (orvs_sim) for the length of a with-block;
+    ``cnc_settings`` are GRBL $N settings of the virtual controller."""
     from orvs_sim.vsensor.bench import VirtualBench
 
     tmp = None
     if workdir is None:
         tmp = Path(tempfile.mkdtemp(prefix="orvs-bench-"))
         workdir = tmp
-    vb = VirtualBench(workdir, realtime=realtime, seed=seed)
+    vb = VirtualBench(workdir, realtime=realtime, seed=seed, cnc_settings=cnc_settings)
     try:
         for f in faults or []:
             vb.inject(f)

@@ -15,9 +15,9 @@ from orvs_cal.bench import run_bench
 
 
 def test_full_25x25_calibration_fit_write_readback_report(tmp_path) -> None:
-    # 25 x 25 as the thesis, a 6 x 6 held-out grid and 12 measurements per point
-    # (not the default 25) to keep the test's wall time down
-    r = run_bench(tmp_path, 25, 6, progress=False, samples=12)
+    # 25 x 25 as the thesis; to keep the test's wall time down a 6 x 6 held-out
+    # grid, 12 measurements per point (default 25) and a fast CNC
+    r = run_bench(tmp_path, 25, 6, progress=False, samples=12, fast_cnc=True)
     assert r["points"] == 625 + 36 and r["flagged"] == 0
     assert r["uncalibrated_max_deg"] > 0.3  # Fig. 6.7: non-linearity well over 0.1 deg
     assert r["heldout_rms_deg"] <= 0.01  # systematic, through the firmware's table

@@ -242,7 +242,7 @@ def aggregate(runs: list[dict[str, Any]], bp: BenchParams) -> dict[str, Any]:
     }
 
 
-def timing(duration_s: float = 60.0) -> dict[str, float]:
+def timing(duration_s: float = 120.0) -> dict[str, float]:
     """CPU seconds per flight hour: truth at 200 Hz, sensors, the EKF at 100 Hz."""
     import time
 
@@ -250,6 +250,9 @@ def timing(duration_s: float = 60.0) -> dict[str, float]:
     from orvs_validate.ahrs.ekf import run_ekf
     from orvs_validate.ahrs.inputs import from_sensor_data
 
+    run_ekf(
+        from_sensor_data(simulate_sensors(simulate_truth(TruthConfig(duration_s=2.0))))
+    )  # imports
     t0 = time.process_time()
     tr = simulate_truth(
         TruthConfig(duration_s=duration_s, wind_mps=6.0, pattern="legs"), rate_hz=200.0

@@ -24,6 +24,12 @@ class SimClock:
         self._wall0 = time.monotonic()
         self._closed = False
 
+    def sync_wall(self) -> None:
+        """Real-time mode: pace from now on (the master calls this when it starts,
+        so start-up time is not caught up in a burst)."""
+        with self._cond:
+            self._wall0 = time.monotonic() - self._t
+
     def now_s(self) -> float:
         """Current simulated time [s]."""
         with self._cond:

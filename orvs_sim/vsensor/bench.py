@@ -228,6 +228,7 @@ class VirtualSensor:
     def _run(self) -> None:
         from orvs import windows
 
+        self.clock.sync_wall()
         k = 0
         while not self._stop.is_set():
             t0 = k * self.period_s

@@ -277,7 +277,16 @@ def _spec(args: argparse.Namespace, fe: Any) -> Any:
         jobs=max(1, args.jobs),
         checkpoint=Path(args.checkpoint) if args.checkpoint else None,
         progress=not args.no_progress,
+        ambient=_ambient(fe, args.ambient),
     )
+
+
+def _ambient(fe: Any, name: str) -> str:
+    if name not in fe.ambients:
+        raise OrvsError(
+            f"--ambient {name!r}: expected one of {sorted(fe.ambients)} (frontend [ambient.*])"
+        )
+    return name
 
 
 def _one_blas_thread() -> None:
@@ -432,6 +441,9 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--variant", default="excess", help="model variant: thesis or excess")
     p.add_argument("--angle-deg", type=float, nargs=2, default=(0.0, 0.0), metavar=("AX", "AY"))
+    p.add_argument(
+        "--ambient", default="dark", help="ambient light preset: dark, outdoor, fluorescent"
+    )
     p.add_argument("--plot", default=None, help="also write the Fig. 6.8 plot (.png/.svg)")
     p.set_defaults(func=cmd_sweep)
 

@@ -152,6 +152,7 @@ def run_point(
     angle_y: float = 0.0,
     with_bound: bool = True,
     beacon_freq_offset: float | None = None,
+    ambient: str = "dark",
 ) -> list[PointResult]:
     """Monte Carlo of one (plan, windows) at one power density for the given
     estimators, all on the same samples.
@@ -165,7 +166,7 @@ def run_point(
     dsp = _dsp()
     mask = _invalid_mask(dsp)
     off = fe.beacon_clock.frequency_tolerance if beacon_freq_offset is None else beacon_freq_offset
-    model = FrontEndModel(fe, seed=seed, variant=variant, beacon_freq_offset=off)
+    model = FrontEndModel(fe, seed=seed, variant=variant, beacon_freq_offset=off, ambient=ambient)
     cfgs = [Config(plan, e, windows_averaged) for e in estimators]
     cores = [dsp.Core(core_config(dsp, c)) for c in cfgs]
     period_ns = round(fe.thesis_loop.period_s * 1e9)
@@ -311,12 +312,14 @@ class Task:
     variant: str
     angle_x: float
     angle_y: float
+    ambient: str = "dark"
 
     @property
     def key(self) -> str:
         return (
             f"{self.variant}|{self.plan}|{self.windows_averaged}|{','.join(self.estimators)}|"
             f"{self.power_density_w_m2:.6e}|{self.n_outputs}|{self.seed}|{self.angle_x:.6f}|{self.angle_y:.6f}"
+            + ("" if self.ambient == "dark" else f"|{self.ambient}")
         )
 
 
@@ -345,6 +348,7 @@ def _run_task(task: Task) -> tuple[str, list[dict[str, Any]]]:
         variant=task.variant,
         angle_x=task.angle_x,
         angle_y=task.angle_y,
+        ambient=task.ambient,
     )
     return task.key, [asdict(r) for r in res]
 
@@ -375,6 +379,7 @@ class SweepSpec:
     jobs: int = 2
     checkpoint: Path | None = None
     progress: bool = True
+    ambient: str = "dark"
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -398,6 +403,7 @@ def run_sweep(fe: FrontEnd, spec: SweepSpec) -> dict[str, list[PointResult]]:
             spec.variant,
             spec.angle_x,
             spec.angle_y,
+            spec.ambient,
         )
         for (plan, m), ests in groups.items()
         for phi in spec.power_densities_w_m2
@@ -585,6 +591,7 @@ def sweep_object(
         "variant": spec.variant,
         "n_outputs_per_point": spec.n_outputs,
         "angle_deg": [math.degrees(spec.angle_x), math.degrees(spec.angle_y)],
+        "ambient": spec.ambient,
         "power_densities_w_m2": list(map(float, spec.power_densities_w_m2)),
         "predicted_deg": [
             float(math.degrees(float(analytic.angle_sigma_rad(fe, p))))

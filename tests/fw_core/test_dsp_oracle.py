@@ -143,3 +143,21 @@ def test_pure_sine_amplitude_exact(dsp, make_scene):
     cfg, fs = frames(dsp, make_scene, 1, n=1, harmonics=False, freq_hz=1013.0)
     e = dsp.lockin(fs[0], 1, 2, 1013.0, cfg)
     np.testing.assert_allclose(e.amp, [3000.0, 1200.0], atol=0.6)
+
+
+@pytest.mark.parametrize("plan", [0, 1])
+def test_lockin_matches_oracle_jittered_times(dsp, make_scene, plan):
+    """Sample times off the regular grid (clock jitter): the core takes the
+    direct normal-equation path instead of the closed form for uniform steps."""
+    cfg, fs = frames(dsp, make_scene, plan, n=2, freq_hz=1021.0, noise=8.0)
+    rng = np.random.default_rng(5)
+    for f in fs:
+        jit = rng.integers(-400, 400, f.n)
+        jit[0] = 0
+        f.t_ns = (f.t_ns.astype(np.int64) + jit).astype(np.uint32)
+        for a, b in ((1, 2), (3, 4)):
+            e = dsp.lockin(f, a, b, 1021.0, cfg)
+            amp, noise, used = oracle_lockin(f, a, b, 1021.0)
+            np.testing.assert_allclose(e.amp, amp, rtol=1e-4)
+            assert e.noise_var == pytest.approx(noise, rel=2e-3)
+            assert list(e.n) == used

@@ -65,6 +65,8 @@ typedef struct {
     uint16_t min, max;
     uint32_t t_first, t_last;
     uint32_t sum;
+    uint32_t step_ns;    /* time step between its samples, if uniform */
+    uint8_t uniform;     /* every step equal (and > 0): closed-form normal matrix */
     float mean;          /* over all its samples [counts] */
 } chan_t;
 
@@ -94,8 +96,16 @@ static void pair_scan(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, uint16_
         if (c < 0)
             continue;
         chan_t *q = &p->c[c];
-        if (q->n == 0u)
+        if (q->n == 0u) {
             q->t_first = s->t_ns;
+            q->uniform = 1u;
+        } else {
+            uint32_t dt = s->t_ns - q->t_last;  /* unsigned: a step back is huge, not uniform */
+            if (q->n == 1u)
+                q->step_ns = dt;
+            else if (dt != q->step_ns)
+                q->uniform = 0u;
+        }
         q->t_last = s->t_ns;
         q->n++;
         q->sum += s->value;
@@ -107,6 +117,8 @@ static void pair_scan(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, uint16_
     int64_t lo = INT64_MAX, hi = INT64_MIN;
     for (int c = 0; c < 2; c++) {
         chan_t *q = &p->c[c];
+        if (q->n < 2u || q->step_ns == 0u || q->step_ns > 0x7FFFFFFFu)
+            q->uniform = 0u;
         q->skip = 0u;
         q->m = q->n;
         if (q->n == 0u) {
@@ -249,6 +261,72 @@ static void osc_advance(osc_t *o, float omega, int64_t t_ref, uint32_t t)
     o->t_prev = t;
 }
 
+/* Normal matrix of a uniformly sampled window in closed form. With th_k = th0 +
+ * k phi, every product of two basis functions is a sum of cos/sin of m th
+ * (m = 0..10, odd harmonics 1, 3, 5), and sum_k e^{i m th_k} is a geometric
+ * series: G_m = e^{i m th0} (1 - e^{i m phi n}) / (1 - e^{i m phi}). That
+ * replaces the 28 products per sample by ~30 complex operations per channel.
+ * Returns 0 (accumulate directly instead) where a ratio is ill-conditioned
+ * (m phi near a multiple of 2 pi: a harmonic at the sampling rate). */
+#define GMAX 11
+
+static void cexp_powers(float x, float re[GMAX], float im[GMAX])
+{
+    re[0] = 1.0f;
+    im[0] = 0.0f;
+    re[1] = cosf(x);
+    im[1] = sinf(x);
+    for (int m = 2; m < GMAX; m++) {
+        re[m] = re[m - 1] * re[1] - im[m - 1] * im[1];
+        im[m] = re[m - 1] * im[1] + im[m - 1] * re[1];
+    }
+}
+
+static int gram_closed(float th0, float phi, uint16_t n, float M[NP_MAX][NP_MAX])
+{
+    float ar[GMAX], ai[GMAX], wr[GMAX], wi[GMAX], Wr[GMAX], Wi[GMAX];
+    float gr[GMAX], gi[GMAX];
+    cexp_powers(th0, ar, ai);
+    cexp_powers(phi, wr, wi);
+    cexp_powers(phi * (float)n, Wr, Wi);
+    gr[0] = (float)n;
+    gi[0] = 0.0f;
+    for (int m = 1; m < GMAX; m++) {
+        float dr = 1.0f - wr[m], di = -wi[m];     /* 1 - w^m */
+        float d2 = dr * dr + di * di;
+        if (!(d2 > 1e-4f))
+            return 0;
+        float nr = 1.0f - Wr[m], ni = -Wi[m];     /* 1 - w^(m n) */
+        float qr = (nr * dr + ni * di) / d2, qi = (ni * dr - nr * di) / d2;
+        gr[m] = ar[m] * qr - ai[m] * qi;
+        gi[m] = ar[m] * qi + ai[m] * qr;
+    }
+    /* basis index -> harmonic (0 = constant) and kind (0 cos, 1 sin) */
+    static const uint8_t hh[NP_MAX] = {0u, 1u, 1u, 3u, 3u, 5u, 5u};
+    static const uint8_t sn[NP_MAX] = {0u, 0u, 1u, 0u, 1u, 0u, 1u};
+    for (int i = 0; i < NP_MAX; i++)
+        for (int j = i; j < NP_MAX; j++) {
+            int a = hh[i], b = hh[j];
+            int sum = a + b, dif = a - b;  /* dif <= 0 (basis ordered by harmonic) */
+            float cs = gr[sum], ss = gi[sum];
+            float cd = gr[-dif], sd = -gi[-dif];  /* G_{-m} = conj(G_m) */
+            float v;
+            if (!sn[i] && !sn[j])
+                v = 0.5f * (cd + cs);               /* cos a cos b */
+            else if (sn[i] && sn[j])
+                v = 0.5f * (cd - cs);               /* sin a sin b */
+            else if (!sn[i])
+                v = 0.5f * (ss - sd);               /* cos a sin b */
+            else
+                v = 0.5f * (ss + sd);               /* sin a cos b */
+            if (i == 0)  /* the constant is cos 0: the product is the other's sum */
+                v = sn[j] ? gi[b] : gr[b];
+            M[i][j] = v;
+        }
+    M[0][0] = (float)n;
+    return 1;
+}
+
 /* Normal equations of one channel's window for the full basis {1, cos h th,
  * sin h th : h = 1, 3, 5}. The loops have constant bounds so the compiler
  * unrolls them; a fit with fewer harmonics solves the leading sub-block (the
@@ -268,6 +346,12 @@ static void accumulate_chan(const orvs_frame_t *f, const pair_t *p, int c, float
     int64_t ts = 0;
     uint16_t n = 0, occ = 0;
     const uint16_t lo = q->skip, hi_occ = (uint16_t)(q->skip + q->m);
+    int closed = 0;
+    if (q->uniform && q->m >= 2u) {
+        int64_t t0 = (int64_t)q->t_first + (int64_t)q->step_ns * q->skip - p->t_ref;
+        closed = gram_closed(omega * ((float)t0 * 1e-9f), omega * ((float)q->step_ns * 1e-9f),
+                             q->m, acc);
+    }
     const uint16_t nv = n_valid(f);
     for (uint16_t k = 0; k < nv; k++) {
         const orvs_sample_t *s = &f->s[k];
@@ -284,11 +368,14 @@ static void accumulate_chan(const orvs_frame_t *f, const pair_t *p, int c, float
         const float b[NP_MAX] = {1.0f, zr, zi, c3, s3, c5, s5};
         const float y = (float)s->value - q->mean;
 #pragma GCC unroll 7
-        for (int i = 0; i < NP_MAX; i++) {
+        for (int i = 0; i < NP_MAX; i++)
             rr[i] += b[i] * y;
+        if (!closed) {
 #pragma GCC unroll 7
-            for (int j = i; j < NP_MAX; j++)
-                acc[i][j] += b[i] * b[j];
+            for (int i = 0; i < NP_MAX; i++)
+#pragma GCC unroll 7
+                for (int j = i; j < NP_MAX; j++)
+                    acc[i][j] += b[i] * b[j];
         }
         ts += (int64_t)s->t_ns - p->t_ref;
         n++;

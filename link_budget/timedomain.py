@@ -463,20 +463,89 @@ class FrontEndModel:
                 self._flk_amp[row] * np.cos(ts[:, None] * self._flk_w[None, :] + self._flk_ph[row])
             ).sum(axis=1)
         if self.noise:
-            n = self._n
             shot = np.sqrt(2 * Q_E * np.maximum(i_e, 0.0))
-            for e in np.unique(elec):
-                sel = np.flatnonzero(elec == e)
-                xi = self._noise_states(int(e), t[sel])
-                cm = self._cm2[row[sel]]
-                base = (cm[:, :n] * xi[:, :n]).sum(axis=1).real
-                sh = (cm[:, n:] * xi[:, n:]).sum(axis=1).real
-                v[sel] += base + shot[e] * sh
+            if not self._noise_round_robin(ch, t, elec, row, shot, v):
+                self._noise_general(t, elec, row, shot, v)
         vout = np.clip(self._mid + v, self._v_lo, self._v_hi)
         codes = vout * self._lsb_per_v
         if self.noise and self.fe.adc.input_noise_lsb_rms > 0:
             codes = codes + self._rng.standard_normal(codes.shape) * self.fe.adc.input_noise_lsb_rms
         return np.clip(np.floor(codes), 0, self._code_max).astype(np.uint16)
+
+    def _noise_general(
+        self,
+        t: npt.NDArray[np.int64],
+        elec: npt.NDArray[np.int64],
+        row: npt.NDArray[np.int64],
+        shot: ArrayF,
+        v: ArrayF,
+    ) -> None:
+        n = self._n
+        for e in np.unique(elec):
+            sel = np.flatnonzero(elec == e)
+            xi = self._noise_states(int(e), t[sel])
+            cm = self._cm2[row[sel]]
+            base = (cm[:, :n] * xi[:, :n]).sum(axis=1).real
+            sh = (cm[:, n:] * xi[:, n:]).sum(axis=1).real
+            v[sel] += base + shot[e] * sh
+
+    def _noise_round_robin(
+        self,
+        ch: npt.NDArray[np.int64],
+        t: npt.NDArray[np.int64],
+        elec: npt.NDArray[np.int64],
+        row: npt.NDArray[np.int64],
+        shot: ArrayF,
+        v: ArrayF,
+    ) -> bool:
+        """Fast path for what every plan asks: channels converted round-robin at a
+        constant period, each electrode once per turn. All electrodes then step
+        by the same h and are propagated together. False if the request is not of
+        that shape."""
+        nch = int(np.unique(ch).size)
+        k = ch.size // nch
+        if nch == 0 or k < 2 or k * nch != ch.size:
+            return False
+        grid = ch.reshape(k, nch)
+        if not np.all(grid == grid[0]) or np.unique(elec[:nch]).size != nch:
+            return False
+        d = np.diff(t)
+        if not np.all(d == d[0]):
+            return False
+        n = self._n
+        nn = 2 * n
+        es = elec[:nch]
+        tt = t.reshape(k, nch).T  # (nch, k)
+        h = int(d[0]) * nch
+        z = self._rng.standard_normal((nch, k, nn))
+        xi = np.empty((nch, k, nn), dtype=self._xi.dtype)
+        for j, e in enumerate(es):
+            if self._t_last[e] < 0:
+                xi[j, 0] = self._stationary_map() @ z[j, 0]
+            else:
+                h0 = int(tt[j, 0] - self._t_last[e])
+                xi[j, 0] = (
+                    np.exp(self._lam2 * (h0 * 1e-9)) * self._xi[e] + self._noise_map(h0) @ z[j, 0]
+                )
+        eta = z[:, 1:] @ self._noise_map(h).T
+        lam_h = np.exp(self._lam2 * (h * 1e-9))
+        x = eta
+        x[:, 0] += lam_h * xi[:, 0]
+        p = lam_h.copy()
+        step = 1
+        while step < k - 1:
+            x[:, step:] = x[:, step:] + p * x[:, :-step]
+            p = p * p
+            step *= 2
+        xi[:, 1:] = x
+        self._xi[es] = xi[:, -1]
+        self._t_last[es] = tt[:, -1]
+        cm = self._cm2[row[:nch]]  # (nch, 2n)
+        base = np.einsum("jn,jkn->jk", cm[:, :n], xi[..., :n]).real
+        sh = np.einsum("jn,jkn->jk", cm[:, n:], xi[..., n:]).real
+        vv = v.reshape(k, nch)
+        vv += (base + shot[es][:, None] * sh).T
+        return True
 
     def _advance_clock(self, t0_ns: int) -> None:
         if self._t_call_ns is not None and self._jitter > 0:

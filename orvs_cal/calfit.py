@@ -117,6 +117,7 @@ def fit_record(
             np.degrees(np.hypot(lx - held.truth_ax, ly - held.truth_ay))
         )
         summary["heldout_systematic"] = sys_stats
+        summary["heldout_noiseless"] = {"xm": sx.tolist(), "ym": sy.tolist()}
     _atomic_json(out / "fit.json", summary)
     _atomic_json(out / "model.json", res.smooth.params())
     return summary
@@ -149,10 +150,9 @@ def noise_summary(points: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def report(rec_path: Path, fit_dir: Path, out_html: Path) -> Path:
-    from orvs.caltable import CalTable
-
     from link_budget.analytic import dangle_dxm
     from link_budget.frontend import load_frontend
+    from orvs.caltable import CalTable
     from orvs_cal import report as rep
 
     rec = record.read(rec_path)
@@ -183,12 +183,19 @@ def report(rec_path: Path, fit_dir: Path, out_html: Path) -> Path:
     before = np.degrees(np.hypot(bx - rx, by - ry))
     lx, ly = table.lookup(tab, held.xm, held.ym)
     after = np.degrees(np.hypot(lx - rx, ly - ry))
+    systematic = None
+    if "heldout_noiseless" in summary:
+        nl = summary["heldout_noiseless"]
+        sx, sy = table.lookup(tab, np.array(nl["xm"]), np.array(nl["ym"]))
+        systematic = np.degrees(np.hypot(sx - rx, sy - ry))
     maps = rep.error_maps(
         np.degrees(rx),
         np.degrees(ry),
         before,
         after,
-        f"after: table ({summary['chosen']}), RMS {np.sqrt(np.nanmean(after**2)):.4f} deg",
+        f"after: table ({summary['chosen']}), measured, RMS "
+        f"{np.sqrt(np.nanmean(after**2)):.4f} deg",
+        systematic,
     )
     cal = [p for p in rec.points if p["kind"] == "cal" and p["xm_std"] is not None]
     ax = np.array([p["angle_x"] for p in cal])

@@ -30,24 +30,31 @@ def _png(fig: Any) -> str:
 
 
 def error_maps(
-    ax_deg: np.ndarray, ay_deg: np.ndarray, before: np.ndarray, after: np.ndarray, title_after: str
+    ax_deg: np.ndarray,
+    ay_deg: np.ndarray,
+    before: np.ndarray,
+    after: np.ndarray,
+    title_after: str,
+    systematic: np.ndarray | None = None,
 ) -> str:
-    """Two panels: error magnitude before and after, at the held-out points."""
+    """Error magnitude before and after at the held-out points; with
+    ``systematic`` (virtual bench: the noiseless chain) a third panel."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4.6))
-    for a, err, title in (
-        (axs[0], before, "before calibration (nominal lens model)"),
-        (axs[1], after, title_after),
-    ):
+    panels = [(before, "before calibration (nominal lens model)"), (after, title_after)]
+    if systematic is not None:
+        rms = float(np.sqrt(np.nanmean(systematic**2)))
+        panels.append((systematic, f"after, systematic part (noiseless), RMS {rms:.4f} deg"))
+    fig, axs = plt.subplots(1, len(panels), figsize=(6.2 * len(panels), 4.8), layout="constrained")
+    for a, (err, title) in zip(axs, panels, strict=True):
         sc = a.scatter(ax_deg, ay_deg, c=err, s=60, marker="s", cmap="viridis")
         fig.colorbar(sc, ax=a, label="angle error [deg]")
         a.set_xlabel("angle_x [deg]")
         a.set_ylabel("angle_y [deg]")
-        a.set_title(title, fontsize=10)
+        a.set_title(title, fontsize=9)
         a.set_aspect("equal")
     fig.suptitle("Fig. 6.7 style: error over the field of view (held-out points)")
     return _png(fig)

@@ -221,12 +221,29 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
     axis_t ax[2];
     choose_stage(cfg, st, f, 0u, &ax[0], &fst);
     choose_stage(cfg, st, f, 1u, &ax[1], &fst);
-    if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN && !st->freq_locked)
-        acquire_freq(cfg, st, f, ax);
     clamp_freq(cfg, st);
+    for (int i = 0; i < 2; i++)
+        estimate(cfg, st, f, &ax[i]);
+    /* Not locked: search the frequency only if this frame shows a signal at the
+     * frequency in use (at most 5 % off, a two-period fit loses < 2 % of the
+     * amplitude, so detection does not need the search). Without a beacon in view
+     * the frame then costs one fit per axis instead of a search (~6x). */
+    if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN && !st->freq_locked) {
+        int seen = 0;
+        for (int i = 0; i < 2; i++) {
+            float nref = (st->noise_stage[i] == ax[i].stage && st->noise_var[i] > 0.0f)
+                             ? st->noise_var[i] : ax[i].noise;
+            seen |= ax[i].usable && snr_of(ax[i].amp[0], ax[i].amp[1], nref) >= cfg->min_snr;
+        }
+        if (seen) {
+            acquire_freq(cfg, st, f, ax);
+            clamp_freq(cfg, st);
+            for (int i = 0; i < 2; i++)
+                estimate(cfg, st, f, &ax[i]);
+        }
+    }
     float snr_frame[2] = {0.0f, 0.0f};
     for (int i = 0; i < 2; i++) {
-        estimate(cfg, st, f, &ax[i]);
         if (!ax[i].usable)
             continue;
         if (st->noise_stage[i] != ax[i].stage || !(st->noise_var[i] > 0.0f) ||

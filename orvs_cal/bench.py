@@ -62,6 +62,7 @@ def run_bench(
                 link, tab, dsp.CoreConfig.default().fov_half_rad, str(out / "fit" / "table.bin")
             )
             ms = link.collect(50, 0.5)
+            assert bench.virtual is not None
             tx, ty = bench.virtual.truth()
         finally:
             link.close()

@@ -103,6 +103,7 @@ def run_noise(
     a = math.radians(angle_deg)
     if virtual:
         with virtual_bench() as bench:
+            assert bench.virtual is not None
             link = SensorLink(bench.sensor_port)
             cnc = GrblDriver(bench.cnc_port, wait=link.wait)
             prepare_cnc(cnc, home=False, unlock=True)
@@ -110,7 +111,7 @@ def run_noise(
             cnc.move_to(float(x), float(y), 8000)
             cnc.wait_idle((float(x), float(y)), 0.05, 30.0)
             for p in steps_mw:
-                bench.virtual.bench.power_density_w_m2 = p * 1e-3
+                bench.virtual.set_power(p * 1e-3)
                 res.append({"power_density_mw_m2": p, **_measure(link, n)})
             cnc.close()
             link.close()

@@ -4,7 +4,10 @@ bring the CNC out of alarm when asked, and acquire into the record."""
 from __future__ import annotations
 
 import contextlib
+import json
 import shutil
+import subprocess
+import sys
 import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -19,11 +22,90 @@ from orvs_cal.plan import Plan, check_travel
 from orvs_cal.sensorlink import SensorLink
 
 
+class VirtualOperator:
+    """The virtual bench as a separate process (``orvs sim sensor --control``),
+    talked to like a lab's bench: its devices through their ptys, and the few
+    things an operator does or knows by a line protocol on its stdin/stdout
+    (where the beacon truly is, an ND-filter step). orvs_cal does not import
+    orvs_sim."""
+
+    def __init__(
+        self,
+        workdir: Path,
+        realtime: bool,
+        seed: int,
+        faults: list[str],
+        cnc_settings: dict[int, float] | None,
+    ) -> None:
+        cmd = [
+            sys.executable,
+            "-m",
+            "orvs.cli",
+            "sim",
+            "sensor",
+            "--control",
+            "--dir",
+            str(workdir),
+            "--seed",
+            str(seed),
+        ]
+        if realtime:
+            cmd.append("--realtime")
+        for f in faults:
+            cmd += ["--inject", f]
+        for k, v in (cnc_settings or {}).items():
+            cmd += ["--cnc-setting", f"{k}={v:g}"]
+        self.proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            bufsize=1,
+        )
+        assert self.proc.stdout is not None
+        first = self.proc.stdout.readline()
+        if not first:
+            err = self.proc.stderr.read() if self.proc.stderr else ""
+            self.proc.wait()
+            raise OrvsError(f"virtual bench did not start: {err.strip().splitlines()[-1:]}")
+        d = json.loads(first)
+        self.cnc_port, self.sensor_port = d["cnc"], d["sensor"]
+
+    def ask(self, line: str) -> dict[str, Any]:
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        ans = json.loads(self.proc.stdout.readline())
+        if "error" in ans:
+            raise OrvsError(f"virtual bench: {ans['error']}")
+        return ans
+
+    def truth(self) -> tuple[float, float]:
+        a = self.ask("truth")
+        return float(a["angle_x"]), float(a["angle_y"])
+
+    def set_power(self, w_m2: float) -> None:
+        self.ask(f"power {w_m2!r}")
+
+    def state(self) -> dict[str, Any]:
+        return self.ask("state")
+
+    def close(self) -> None:
+        try:
+            if self.proc.stdin is not None:
+                self.proc.stdin.close()  # EOF: the bench stops
+            self.proc.wait(timeout=15)
+        except (OSError, subprocess.TimeoutExpired):
+            self.proc.kill()
+            self.proc.wait()
+
+
 @dataclass
 class Bench:
     cnc_port: str
     sensor_port: str
-    virtual: Any = None  # orvs_sim VirtualBench when virtual
+    virtual: VirtualOperator | None = None
 
 
 @contextlib.contextmanager
@@ -34,22 +116,17 @@ def virtual_bench(
     faults: list[str] | None = None,
     cnc_settings: dict[int, float] | None = None,
 ) -> Iterator[Bench]:
-    """Start the virtual bench (orvs_sim) for the length of a with-block;
-    ``cnc_settings`` are GRBL $N settings of the virtual controller."""
-    from orvs_sim.vsensor.bench import VirtualBench
-
+    """Run the virtual bench for the length of a with-block; ``cnc_settings``
+    are GRBL $N settings of the virtual controller."""
     tmp = None
     if workdir is None:
         tmp = Path(tempfile.mkdtemp(prefix="orvs-bench-"))
         workdir = tmp
-    vb = VirtualBench(workdir, realtime=realtime, seed=seed, cnc_settings=cnc_settings)
+    op = VirtualOperator(workdir, realtime, seed, faults or [], cnc_settings)
     try:
-        for f in faults or []:
-            vb.inject(f)
-        vb.start()
-        yield Bench(vb.cnc_path, vb.sensor_path, vb)
+        yield Bench(op.cnc_port, op.sensor_port, op)
     finally:
-        vb.stop()
+        op.close()
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
 

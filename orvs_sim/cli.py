@@ -51,21 +51,60 @@ def cmd_cnc(args: argparse.Namespace) -> int:
     return 0
 
 
+def _control(vb: Any) -> None:
+    """Line protocol on stdin/stdout for a program driving the virtual bench as
+    a lab's operator would (``--control``); each command answers one JSON line:
+    ``truth`` -> {"angle_x", "angle_y"} (rad, where the beacon really is),
+    ``power W_M2`` -> set the beacon's power density at the aperture (an ND step),
+    ``state`` -> {"moves", "mpos"} of the CNC, ``quit``. EOF (the driving program
+    has gone, however it died) stops the bench."""
+    import sys
+
+    for line in sys.stdin:
+        cmd = line.split()
+        if not cmd:
+            continue
+        if cmd[0] == "truth":
+            ax, ay = vb.truth()
+            out: dict[str, Any] = {"angle_x": ax, "angle_y": ay}
+        elif cmd[0] == "power" and len(cmd) == 2:
+            vb.bench.power_density_w_m2 = float(cmd[1])
+            out = {"power_density_w_m2": vb.bench.power_density_w_m2}
+        elif cmd[0] == "state":
+            out = {"moves": vb.cnc.st.moves, "mpos": [float(v) for v in vb.cnc.position()]}
+        elif cmd[0] == "quit":
+            return
+        else:
+            out = {"error": f"unknown command {line.strip()!r}"}
+        print(json.dumps(out), flush=True)
+
+
 def cmd_sensor(args: argparse.Namespace) -> int:
     from orvs_sim.vsensor.bench import VirtualBench
 
-    vb = VirtualBench(Path(args.dir), realtime=args.realtime, seed=args.seed)
+    settings = {}
+    for kv in args.cnc_setting:
+        k, _, v = kv.partition("=")
+        settings[int(k.lstrip("$"))] = float(v)
+    vb = VirtualBench(
+        Path(args.dir), realtime=args.realtime, seed=args.seed, cnc_settings=settings or None
+    )
     for f in args.inject:
         vb.inject(f)
     with vb:
         d = vb.describe()
+        if args.control:
+            d.pop("truth")  # the driving program must not see the true geometry
         print(
             json.dumps(d)
-            if args.json
+            if args.json or args.control
             else f"CNC (GRBL) on {d['cnc']}\nsensor (MAVLink) on {d['sensor']}",
             flush=True,
         )
-        _wait_forever(args.seconds)
+        if args.control:
+            _control(vb)
+        else:
+            _wait_forever(args.seconds)
     return 0
 
 
@@ -82,6 +121,17 @@ def register(sub: Any) -> None:
     p.add_argument("--realtime", action="store_true", help="pace to the wall clock")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--inject", action="append", default=[], help="fault kind@move[:arg]")
+    p.add_argument(
+        "--cnc-setting",
+        action="append",
+        default=[],
+        help="GRBL setting of the virtual controller, e.g. 110=20000",
+    )
+    p.add_argument(
+        "--control",
+        action="store_true",
+        help="take operator commands on stdin (truth, power W_M2, state, quit)",
+    )
     p.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sensor)

@@ -92,8 +92,8 @@ def test_plan_outside_travel_refused_before_motion(tmp_path, capsys) -> None:
     with virtual_bench() as bench:
         with pytest.raises(Exception, match="refused before any motion"):
             run_plan(plan, rec, bench, resume=False, home=False, unlock=True, progress=False)
-        assert bench.virtual.cnc.st.moves == 0
-        assert bench.virtual.cnc.motion.pos.tolist() == [-750.0, -750.0, -50.0]
+        assert bench.virtual is not None
+        assert bench.virtual.state() == {"moves": 0, "mpos": [-750.0, -750.0, -50.0]}
     assert not rec.exists()
     rc, err = _run(capsys, "--nx", "5", "--ny", "5", "--fov-deg", "15", "--record", str(rec))
     assert rc == 2 and "refused before any motion" in err and not rec.exists()

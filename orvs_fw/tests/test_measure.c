@@ -460,7 +460,12 @@ static void test_frequency_tracking(void)
         CHECK(!r.st.freq_locked);
         sc.freq_hz = 965.0;
         rig_step(&r, &sc, NULL, &m);
-        CHECK_NEAR(r.st.freq_hz, 965.0, 3.0);
+        /* the acquisition search (3 points, one parabola) lands within a few Hz,
+         * the phase loop closes the rest */
+        CHECK_NEAR(r.st.freq_hz, 965.0, 6.0);
+        for (int i = 0; i < 20; i++)
+            rig_step(&r, &sc, NULL, &m);
+        CHECK_NEAR(m.freq_hz, 965.0, 1.0);
         /* a jump beyond the tolerance while locked (another beacon): unlocked by
          * the phase loop's disagreement, then found again by the search */
         sc.freq_hz = 1035.0;

@@ -624,9 +624,10 @@ float orvs_demod_track_freq_pairs(const orvs_frame_t *f, const uint8_t *ch, uint
     }
     if (!(pw[best] > 0.0f))
         return f0_hz;
-    float fe = lo + step * (float)best;
-    if (best > 0u && best < npoints - 1u)
-        fe += step * vertex(pw[best - 1u], pw[best], pw[best + 1u]);
+    /* Parabola through the best point and its neighbours (at an edge: the three
+     * points nearest it, so a peak between grid points near the edge is found). */
+    uint8_t c = best < 1u ? 1u : (best > npoints - 2u ? (uint8_t)(npoints - 2u) : best);
+    float fe = lo + step * (float)c + step * vertex(pw[c - 1u], pw[c], pw[c + 1u]);
     if (npoints > 3u) {
         /* Second pass on a 4x finer grid around the first estimate. */
         float s2 = 0.25f * step;

@@ -85,20 +85,16 @@ static void choose_stage(const orvs_config_t *cfg, orvs_state_t *st, const orvs_
 #define TWO_PI_F 6.28318531f
 
 static void acquire_freq(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
-                         const axis_t ax[2])
+                         const axis_t ax[2], const float snr[2])
 {
-    uint8_t ch[4];
-    uint8_t np = 0u;
-    for (int i = 0; i < 2; i++) {
-        if (!ax[i].usable)
-            continue;
-        ch[2 * np] = ax[i].ch[0];
-        ch[2 * np + 1] = ax[i].ch[1];
-        np++;
-    }
-    if (np == 0u)
+    /* The stronger axis only, 3 points (-tol, 0, +tol) and the parabola's vertex:
+     * within ~1 Hz (the two-period main lobe is ~ +/-470 Hz wide, nearly a
+     * parabola over +/-50 Hz); the phase loop does the rest. An acquisition frame
+     * costs ~2.5 ordinary ones, inside the frame budget on the M4. */
+    int i = (ax[0].usable && (!ax[1].usable || snr[0] >= snr[1])) ? 0 : 1;
+    if (!ax[i].usable)
         return;
-    st->freq_hz = orvs_demod_track_freq_pairs(f, ch, np, cfg->beacon_hz, cfg->freq_tol, 5u);
+    st->freq_hz = orvs_demod_track_freq_pairs(f, ax[i].ch, 1u, cfg->beacon_hz, cfg->freq_tol, 3u);
 }
 
 static void clamp_freq(const orvs_config_t *cfg, orvs_state_t *st)
@@ -229,17 +225,19 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
      * amplitude, so detection does not need the search). Without a beacon in view
      * the frame then costs one fit per axis instead of a search (~6x). */
     if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN && !st->freq_locked) {
-        int seen = 0;
+        float snr0[2] = {0.0f, 0.0f};
         for (int i = 0; i < 2; i++) {
             float nref = (st->noise_stage[i] == ax[i].stage && st->noise_var[i] > 0.0f)
                              ? st->noise_var[i] : ax[i].noise;
-            seen |= ax[i].usable && snr_of(ax[i].amp[0], ax[i].amp[1], nref) >= cfg->min_snr;
+            if (ax[i].usable)
+                snr0[i] = snr_of(ax[i].amp[0], ax[i].amp[1], nref);
         }
-        if (seen) {
-            acquire_freq(cfg, st, f, ax);
+        /* This frame's amplitudes stay those at the old frequency (a common
+         * factor for both channels: the ratio does not move); the next frame uses
+         * the one found. */
+        if (snr0[0] >= cfg->min_snr || snr0[1] >= cfg->min_snr) {
+            acquire_freq(cfg, st, f, ax, snr0);
             clamp_freq(cfg, st);
-            for (int i = 0; i < 2; i++)
-                estimate(cfg, st, f, &ax[i]);
         }
     }
     float snr_frame[2] = {0.0f, 0.0f};

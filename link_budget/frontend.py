@@ -26,6 +26,10 @@ def _f(unit: str, lo: float | None = 0.0, *, strict: bool = True, hi: float | No
     return field(metadata={"unit": unit, "lo": lo, "strict": strict, "hi": hi})
 
 
+def _list(unit: str) -> Any:
+    return field(metadata={"unit": unit, "list": True})
+
+
 def _s() -> Any:
     return field(default="", metadata={"unit": "text", "optional": True})
 
@@ -170,7 +174,7 @@ class Ambient:
     name: str = field(metadata={"unit": "text"})
     photocurrent_a: float = _f("A", strict=False)
     flicker_hz: float = _f("Hz")
-    flicker_depth: tuple[float, ...] = field(metadata={"unit": "1", "list": True})
+    flicker_depth: tuple[float, ...] = _list("1")
     source: str = _s()
 
 
@@ -255,17 +259,18 @@ class FrontEnd:
         if len(parts) == 1:
             if parts[0] not in {f.name for f in dataclasses.fields(self)}:
                 raise OrvsError(f"unknown front-end section {key!r}")
-            return dataclasses.replace(self, **{key: value})
+            return dataclasses.replace(self, **{key: value})  # type: ignore[arg-type]
         if parts[0] in ("beacons", "ambients") and len(parts) == 3:
             table = dict(getattr(self, parts[0]))
             if parts[1] not in table:
                 raise OrvsError(f"{key}: no {parts[0][:-1]} named {parts[1]!r}")
             table[parts[1]] = _set_field(table[parts[1]], parts[2], value, key)
-            return dataclasses.replace(self, **{parts[0]: table})
+            return dataclasses.replace(self, **{parts[0]: table})  # type: ignore[arg-type]
         if len(parts) != 2 or parts[0] not in _SECTIONS:
             raise OrvsError(f"unknown front-end parameter {key!r} (expected section.key)")
         sec = getattr(self, parts[0])
-        return dataclasses.replace(self, **{parts[0]: _set_field(sec, parts[1], value, key)})
+        new = _set_field(sec, parts[1], value, key)
+        return dataclasses.replace(self, **{parts[0]: new})  # type: ignore[arg-type]
 
     # Derived values used throughout (documented once, here).
     @property

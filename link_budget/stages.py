@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -30,7 +31,7 @@ K_B = 1.380649e-23
 Q_E = 1.602176634e-19
 A0_OPEN_LOOP = 1.0e6  # op-amp DC open-loop gain (also in the netlist)
 
-Poly = npt.NDArray[np.float64]
+Poly = npt.NDArray[Any]
 TF = tuple[Poly, Poly]
 
 

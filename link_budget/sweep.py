@@ -458,8 +458,8 @@ def run_sweep(fe: FrontEnd, spec: SweepSpec) -> dict[str, list[PointResult]]:
         for row in done[t.key]:
             if row["config"] in out:
                 out[row["config"]].append(PointResult(**row))
-    for rows in out.values():
-        rows.sort(key=lambda r: r.power_density_w_m2)
+    for res_rows in out.values():
+        res_rows.sort(key=lambda r: r.power_density_w_m2)
     return out
 
 
@@ -470,8 +470,11 @@ def power_for_sigma(
 ) -> float | None:
     """Power density [W/m^2] at which the noise first falls to target_deg
     (log-log interpolation between the bracketing points); None if never."""
-    pts = [(r.power_density_w_m2, value(r)) for r in rows]
-    pts = [(p, s) for p, s in pts if s is not None and s > 0]
+    pts: list[tuple[float, float]] = []
+    for r in rows:
+        s = value(r)
+        if s is not None and s > 0:
+            pts.append((r.power_density_w_m2, s))
     for (p0, s0), (p1, s1) in itertools.pairwise(pts):
         if s0 >= target_deg >= s1:
             if s0 == s1:

@@ -145,7 +145,7 @@ def _modes(fe: FrontEnd) -> _Modes:
         # All poles real (RC stages, well-damped loops): real arithmetic is exact
         # and several times faster.
         return _Modes(
-            *(
+            *(  # type: ignore[arg-type]
                 np.ascontiguousarray(np.real(x))
                 for x in (modes.lam, modes.v, modes.vinv, modes.cm, modes.g)
             )

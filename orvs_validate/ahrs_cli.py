@@ -82,6 +82,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="GPS position 1-sigma (m) in beacon runs",
     )
     b.add_argument("--checkpoint", help="JSON-lines file: finished runs are kept and resumed")
+    b.add_argument(
+        "--no-timing", action="store_true", help="skip the CPU-per-flight-hour measurement"
+    )
     b.add_argument("--json", action="store_true")
     b.set_defaults(func=cmd_bench)
 
@@ -321,16 +324,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
         workers=args.workers,
         checkpoint=Path(args.checkpoint) if args.checkpoint else None,
         progress=True,
+        with_timing=not args.no_timing,
     )
     summary["elapsed_s"] = time.perf_counter() - t0
     if args.json:
         print(json.dumps(_finite(summary), indent=2))
-    else:
-        print(format_table(summary))
-        print(
-            f"({args.runs} runs per case, {args.duration:g} s flights, {summary['elapsed_s']:.0f} s)"
-        )
-        tm = summary["timing"]
+        return 0
+    print(format_table(summary))
+    print(f"({args.runs} runs per case, {args.duration:g} s flights, {summary['elapsed_s']:.0f} s)")
+    tm = summary.get("timing")
+    if tm:
         print(
             f"CPU per flight hour: truth (200 Hz) {tm['truth_cpu_s_per_flight_hour_200hz']:.1f} s, "
             f"sensors {tm['sensors_cpu_s_per_flight_hour']:.1f} s, "

@@ -271,7 +271,11 @@ def timing(duration_s: float = 120.0) -> dict[str, float]:
 
 
 def run_bench(
-    bp: BenchParams, workers: int = 2, checkpoint: Path | None = None, progress: bool = True
+    bp: BenchParams,
+    workers: int = 2,
+    checkpoint: Path | None = None,
+    progress: bool = True,
+    with_timing: bool = True,
 ) -> dict[str, Any]:
     """Run (or resume from ``checkpoint``, a JSON-lines file) and aggregate."""
     tasks = [(w, i, bp) for w in bp.winds for i in range(bp.runs)]
@@ -323,7 +327,8 @@ def run_bench(
         if fh:
             fh.close()
     summary = aggregate([done[(t[0], t[1])] for t in tasks], bp)
-    summary["timing"] = timing()
+    if with_timing:
+        summary["timing"] = timing()
     return summary
 
 

@@ -53,6 +53,7 @@ def test_bench_json_has_the_cases(tmp_path):
         "--workers",
         "1",
         "--json",
+        "--no-timing",
         "--checkpoint",
         str(ck),
     )
@@ -78,6 +79,7 @@ def test_bench_json_has_the_cases(tmp_path):
         "--workers",
         "1",
         "--json",
+        "--no-timing",
         "--checkpoint",
         str(ck),
     )

@@ -183,3 +183,16 @@ def test_non_finite_state_is_caught_and_restored(legs3):
     res = run_ekf(from_sensor_data(sd), cfg)
     assert any(f.kind == "non_finite" for f in res.flags)
     assert np.isfinite(res.q).all()
+
+
+def test_gps_latency_compensation(legs12):
+    # With the true 0.1 s latency removed, the GPS-differenced acceleration lines up
+    # with the accelerometer: smallest innovations (thesis 7.1.4).
+    inp = from_sensor_data(simulate_sensors(legs12, SensorConfig(), seed=7))
+    nis = {}
+    for lat in (0.0, 0.1, 0.2):
+        cfg = AhrsConfig()
+        cfg.ekf.gps_latency_s = lat
+        inn = run_ekf(inp, cfg).innovations["accel"]
+        nis[lat] = float(np.mean(inn.nis[inn.t > SKIP]))
+    assert nis[0.1] < 0.92 * min(nis[0.0], nis[0.2]), nis

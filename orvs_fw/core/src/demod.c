@@ -35,11 +35,15 @@
  *
  * track_freq: the frequency maximising the explained energy of the same
  *   harmonic least-squares model over all samples of the pair, on a grid across
- *   +/- tol, refined by parabolic interpolation and once more on a finer grid.
+ *   +/- tol, refined by parabolic interpolation (and, with more than 3 grid
+ *   points, once more on a 4x finer grid). measure.c uses it to acquire the
+ *   beacon, then follows it by the phase advance between frames.
  *
- * Sines: one cosf/sinf per channel start, then a complex rotation per sample by
- *   the time step (recomputed only when the step changes), renormalised, and the
- *   harmonics as powers of it: cheap on the M4F and exact for any sample times. */
+ * Cost: one cosf/sinf per channel start, then a complex rotation per sample by
+ *   the time step (recomputed only when the step changes), renormalised, the
+ *   harmonics as powers of it; for uniformly spaced samples (the plans' case)
+ *   the normal matrix in closed form (geometric series), so a sample costs the
+ *   rotation and 7 multiply-adds. Exact for any sample times. */
 #include "orvs/demod.h"
 
 #include <math.h>

@@ -15,7 +15,7 @@
 #include "orvs/ratio.h"
 #include "orvs/stage.h"
 
-#define NOISE_ALPHA 0.125f   /* noise smoothing: ~8 frames, ~40 noise dof with 5 per frame */
+#define NOISE_ALPHA 0.125f   /* noise smoothing: ~15 frames, ~75 noise dof at 5 per frame */
 #define FREQ_ALPHA 0.25f     /* frequency loop gain per frame once locked */
 #define SNR_MAX 1e9f
 

@@ -42,10 +42,12 @@ def noiseless_ratios(
     t = 1000
     for i, (a, b) in enumerate(zip(ax, ay, strict=True)):
         m = None
+
+        def sample_fn(ch: np.ndarray, tn: np.ndarray, a: float = a, b: float = b) -> np.ndarray:
+            return model.sample(ch, tn, float(a), float(b), pd_w_m2)
+
         for _ in range(frames):
-            _, mm = core.acquire(
-                lambda ch, tn, a=a, b=b: model.sample(ch, tn, float(a), float(b), pd_w_m2), t
-            )
+            _, mm = core.acquire(sample_fn, t)
             t += 20_000_000
             m = mm or m
         if m is not None:

@@ -190,16 +190,23 @@ class SmoothModel:
 
 
 def fit_smooth(b: BenchConfig, p: Points, order: int = 5) -> SmoothModel:
-    """Least-squares fit of D and the bench pose to the measured ratios."""
+    """Least-squares fit of D and the bench pose to the measured ratios. On a
+    pan-tilt stage a sensor tilt about y is the pan axis's zero offset, so it is
+    held at 0 (the offset carries it)."""
     from scipy.optimize import least_squares
 
     nt = len(_terms(np.zeros(1), np.zeros(1), order))
+    free = np.ones(5 + 2 * nt, dtype=bool)
+    if b.stage == "pantilt":
+        free[3] = False
 
-    def unpack(v: ArrayF) -> SmoothModel:
+    def unpack(u: ArrayF) -> SmoothModel:
+        v = np.zeros(free.size)
+        v[free] = u
         return SmoothModel(order, v[5 : 5 + nt], v[5 + nt :], BenchPose(*v[:5]))
 
-    def resid(v: ArrayF) -> ArrayF:
-        m = unpack(v)
+    def resid(u: ArrayF) -> ArrayF:
+        m = unpack(u)
         ax, ay = sensor_angles(b, m.pose, p.x_mm, p.y_mm)
         fx, fy = m.forward(np.tan(ax), np.tan(ay))
         return np.concatenate([fx - p.xm, fy - p.ym])
@@ -210,7 +217,13 @@ def fit_smooth(b: BenchConfig, p: Points, order: int = 5) -> SmoothModel:
     v0[5 + nt] = float(np.sum(p.ym * np.tan(ay)) / np.sum(np.tan(ay) ** 2))
     scale = np.concatenate([[1.0, 1.0, 1e-3, 1e-3, 1e-3], np.ones(2 * nt)])
     sol = least_squares(
-        resid, v0, x_scale=scale, method="lm", xtol=1e-12, ftol=1e-12, max_nfev=4000
+        resid,
+        v0[free],
+        x_scale=scale[free],
+        method="lm",
+        xtol=1e-12,
+        ftol=1e-12,
+        max_nfev=4000,
     )
     m = unpack(sol.x)
     m.rms_ratio = float(np.sqrt(np.mean(sol.fun**2)))
@@ -291,7 +304,7 @@ def bilinear_grid(nx: int, ny: int, p: Points, ax: ArrayF, ay: ArrayF) -> Biline
     g = [np.full((ny, nx), np.nan) for _ in range(4)]
     for k, arr in enumerate((p.xm, p.ym, ax, ay)):
         g[k][p.iy, p.ix] = arr
-    return BilinearGrid(*g)
+    return BilinearGrid(g[0], g[1], g[2], g[3])
 
 
 # --- residual correction ------------------------------------------------------------

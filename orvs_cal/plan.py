@@ -87,7 +87,7 @@ class Plan:
 
 
 def _serpentine(ax: np.ndarray, ay: np.ndarray) -> list[tuple[int, int]]:
-    order = []
+    order: list[tuple[int, int]] = []
     for iy in range(len(ay)):
         xs = range(len(ax)) if iy % 2 == 0 else range(len(ax) - 1, -1, -1)
         order.extend((ix, iy) for ix in xs)

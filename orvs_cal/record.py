@@ -153,7 +153,7 @@ def read(path: Path, plan: Plan | None = None) -> Record:
         raise OrvsError(
             f"{path}: line 1: record is for plan {rec_plan.sha}, not this plan {plan.sha}"
         )
-    points = []
+    points: list[dict[str, Any]] = []
     for n, obj in enumerate(objs[1:], 2):
         if obj.get("type") != "point":
             raise OrvsError(f"{path}: line {n}: expected a point line")

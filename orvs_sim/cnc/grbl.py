@@ -412,11 +412,13 @@ class Grbl:
                 return "error:5"
             if st.state not in ("Idle", "Alarm"):
                 return "error:8"
-            p = self.motion.position(t)
+            here = self.motion.position(t)
             pull = st.settings[27]
             seek, feed = st.settings[25] / 60.0, st.settings[24] / 60.0
             # Z first, then X and Y together; seek to the switch, locate, pull off.
-            dur = abs(p[2]) / seek + max(abs(p[0]), abs(p[1])) / seek + 2 * (3 * pull / feed)
+            dur = (
+                abs(here[2]) / seek + max(abs(here[0]), abs(here[1])) / seek + 2 * (3 * pull / feed)
+            )
             st.state = "Home"
             st.homing_until = t + dur
             return None

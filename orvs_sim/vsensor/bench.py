@@ -28,7 +28,7 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO, cast
 
 from orvs import geometry
 from orvs_sim.clock import SimClock
@@ -113,7 +113,7 @@ class VirtualSensor:
         self._free = False
         self._free_level = 0
         self._answered = threading.Event()
-        host = Path(host_bin or os.environ.get("ORVS_HOST_BIN", HOST_BIN))
+        host = Path(host_bin or os.environ.get("ORVS_HOST_BIN") or HOST_BIN)
         if not host.is_file():
             from orvs.errors import OrvsError
 
@@ -130,7 +130,7 @@ class VirtualSensor:
             raise RuntimeError(f"orvs_host did not start: {line!r}")
         self._host = os.open(line[4:], os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
         self.port = PtyPort(link)
-        self.writer = windows.WindowWriter(self.proc.stdin)
+        self.writer = windows.WindowWriter(cast(BinaryIO, self.proc.stdin))
 
     def start(self) -> None:
         for name, fn in (("vsensor", self._run), ("vsensor-relay", self._relay)):

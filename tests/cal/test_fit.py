@@ -70,3 +70,28 @@ def test_bilinear_inverse_exact_at_nodes_and_none_outside() -> None:
     assert np.nanmax(np.abs(bx - ax)) < 1e-9 and np.nanmax(np.abs(by - ay)) < 1e-9
     ox, _ = g.inverse(np.array([0.99]), np.array([0.99]))
     assert np.isnan(ox[0])
+
+
+def test_pan_tilt_stage_fit() -> None:
+    # the same calibration on a pan-tilt stage (axes in degrees), offsets as
+    # zero errors of the pan and tilt axes
+    cfg = Config()
+    cfg.bench.stage, cfg.bench.center_mm = "pantilt", (0.0, 0.0)
+    cfg.bench.travel_x_mm = cfg.bench.travel_y_mm = (-30.0, 30.0)
+    plan = make_plan(cfg, 13, 13, 11.5, 6)
+    pose = fit.BenchPose(0.05, -0.03, 0.0, 0.0, math.radians(0.3))
+
+    def pts(kind: str) -> fit.Points:
+        sel = [p for p in plan.points if p.kind == kind]
+        x = np.array([p.x_mm for p in sel])
+        y = np.array([p.y_mm for p in sel])
+        ax, ay = fit.sensor_angles(cfg.bench, pose, x, y)
+        xm, ym = stand_in_psd(ax, ay)
+        return fit.Points(
+            np.array([p.ix for p in sel]), np.array([p.iy for p in sel]), x, y, xm, ym, ax, ay
+        )
+
+    r = fit.fit_all(cfg.bench, 13, 13, pts("cal"), pts("heldout"))
+    assert math.degrees(r.smooth.pose.roll) == pytest.approx(0.3, abs=0.01)
+    assert r.smooth.pose.offset_x_mm == pytest.approx(0.05, abs=0.005)  # deg on this stage
+    assert r.heldout_truth["smooth"]["rms_deg"] < 0.005

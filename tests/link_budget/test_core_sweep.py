@@ -19,18 +19,26 @@ FE = load_frontend()
 
 
 @pytest.mark.parametrize("plan", ["thesis", "simultaneous"])
-def test_noiseless_lockin_gives_ideal_xm(plan: str) -> None:
+@pytest.mark.parametrize("offset", [0.0, 0.001])
+def test_noiseless_lockin_gives_ideal_xm(plan: str, offset: float) -> None:
+    """Noiseless windows through the core's lock-in give the model's ideal Xm to
+    1e-4 once the core's frequency search has acquired the beacon (the first
+    three frames are the acquisition transient: up to 2e-4 while the tracked
+    frequency is still 0.1 - 0.2 % off)."""
     ax, ay = math.radians(4.0), math.radians(-7.0)
-    model = FrontEndModel(FE, noise=False, jitter=False, beacon_phase_rad=1.0)
+    model = FrontEndModel(
+        FE, noise=False, jitter=False, beacon_phase_rad=1.0, beacon_freq_offset=offset
+    )
     core = dsp.Core(sweep.core_config(dsp, sweep.Config(plan, "lockin", 1)))
     xm_true, ym_true = model.psd_ratio(ax, ay)
     t0 = sweep.T0_NS
-    for _ in range(4):
+    for k in range(12):
         _, m = core.acquire(lambda ch, t: model.sample(ch, t, ax, ay, 0.5e-3), t0)
         t0 = core.frame_end_ns + 7_300_000
         assert m is not None and m.valid
-        assert m.xm == pytest.approx(float(xm_true), abs=1e-4)
-        assert m.ym == pytest.approx(float(ym_true), abs=1e-4)
+        tol = 5e-4 if k < 3 else 1e-4
+        assert m.xm == pytest.approx(float(xm_true), abs=tol)
+        assert m.ym == pytest.approx(float(ym_true), abs=tol)
 
 
 def test_rectified_has_a_phase_floor_the_lockin_has_not() -> None:

@@ -541,23 +541,29 @@ def phase_floor(
 ) -> dict[str, float]:
     """Spread of Xm over the beacon's phase with the model's noise off (ADC
     quantisation stays): the deterministic floor of an estimator and plan. The
-    beacon's phase is drawn afresh for each frame."""
+    beacon runs free (board-file clock tolerance) and frames start at random
+    times 20 .. 21 ms apart, so each frame sees a different phase of one
+    continuous beacon clock, as in flight."""
     from link_budget.timedomain import FrontEndModel
 
     dsp = _dsp()
     rng = np.random.default_rng(seed)
     core = dsp.Core(core_config(dsp, Config(plan, estimator, 1)))
+    model = FrontEndModel(
+        fe,
+        noise=False,
+        jitter=False,
+        beacon_freq_offset=fe.beacon_clock.frequency_tolerance,
+        beacon_phase_rad=float(rng.uniform(0, 2 * math.pi)),
+    )
     xs, ys = [], []
     t0 = T0_NS
-    for _ in range(n_frames):
-        model = FrontEndModel(
-            fe, noise=False, jitter=False, beacon_phase_rad=float(rng.uniform(0, 2 * math.pi))
-        )
+    for k in range(n_frames + 5):
         _, m = core.acquire(
-            lambda ch, t, model=model: model.sample(ch, t, angle_x, angle_y, power_density_w_m2), t0
+            lambda ch, t: model.sample(ch, t, angle_x, angle_y, power_density_w_m2), t0
         )
-        t0 = int(core.frame_end_ns) + 17_000_000
-        if m is not None and m.valid:
+        t0 = max(int(core.frame_end_ns), t0 + 20_000_000 + int(rng.integers(0, 1_000_000)))
+        if k >= 5 and m is not None and m.valid:  # after the core's frequency acquisition
             xs.append(m.xm)
             ys.append(m.ym)
     if len(xs) < 10:

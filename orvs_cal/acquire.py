@@ -19,7 +19,7 @@ import numpy as np
 
 from orvs.errors import OrvsError
 from orvs_cal.benchgeom import AcquireConfig, Config
-from orvs_cal.grbl import GrblAlarm, GrblDriver, LinkLost, Stalled
+from orvs_cal.grbl import GrblAlarm, GrblDriver, GrblErrorReply, LinkLost, Stalled
 from orvs_cal.plan import Plan, PlanPoint, move_time_s
 from orvs_cal.record import PointResult, Record
 from orvs_cal.sensorlink import Meas, SensorLink, StreamStopped
@@ -178,7 +178,7 @@ def run(
                     f"point {pt.index} ({pt.kind} {pt.ix},{pt.iy}): flagged "
                     f"{', '.join(res.flags)}; recorded, not averaged"
                 )
-    except (GrblAlarm, Stalled, StreamStopped) as exc:
+    except (GrblAlarm, GrblErrorReply, LinkLost, Stalled, StreamStopped) as exc:
         raise OrvsError(
             f"point {pt.index}: {exc}; {rec.next_index} points are safe in "
             f"{rec.path}; fix the cause and run again with --resume"

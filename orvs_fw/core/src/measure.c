@@ -76,12 +76,14 @@ static void choose_stage(const orvs_config_t *cfg, orvs_state_t *st, const orvs_
         *next = orvs_stage_next(cfg, 2u, &s2);
 }
 
-/* Beacon frequency. Acquisition (no lock): a grid search over +/- freq_tol on
- * both axes' pairs. Locked: the phase of the pair sum's fundamental advances by
- * 2 pi f dt between frames, so the phase difference against the prediction at
- * the frequency in use measures the error (a PLL, no extra fits; unambiguous
- * while |error| dt < 1/2, i.e. gaps up to PLL_MAX_GAP_NS at the tolerance). */
-#define PLL_MAX_GAP_NS 10000000u
+/* Beacon frequency. Acquisition (no lock): a search over +/- freq_tol. Locked:
+ * the phase of the pair sum's fundamental advances by 2 pi f dt between frames,
+ * so the phase difference against the prediction at the frequency in use
+ * measures the error (a PLL, no extra fits). Unambiguous while |error| dt < 1/2:
+ * the acquisition leaves < ~6 Hz, so reference gaps up to PLL_MAX_GAP_NS (25 ms,
+ * +/-20 Hz) are safe; a longer gap only renews the reference. The loop gain
+ * starts at 1 and falls to FREQ_ALPHA (a running mean, then an exponential one). */
+#define PLL_MAX_GAP_NS 25000000u
 #define TWO_PI_F 6.28318531f
 
 static void acquire_freq(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
@@ -89,8 +91,7 @@ static void acquire_freq(const orvs_config_t *cfg, orvs_state_t *st, const orvs_
 {
     /* The stronger axis only, 3 points (-tol, 0, +tol) and the parabola's vertex:
      * within ~1 Hz (the two-period main lobe is ~ +/-470 Hz wide, nearly a
-     * parabola over +/-50 Hz); the phase loop does the rest. An acquisition frame
-     * costs ~2.5 ordinary ones, inside the frame budget on the M4. */
+     * parabola over +/-50 Hz); the phase loop does the rest. */
     int i = (ax[0].usable && (!ax[1].usable || snr[0] >= snr[1])) ? 0 : 1;
     if (!ax[i].usable)
         return;
@@ -130,9 +131,16 @@ static void pll_update(const orvs_config_t *cfg, orvs_state_t *st, const orvs_fr
             st->pll_valid = 0u;
             return;
         }
-        st->freq_hz += FREQ_ALPHA * (fm - st->freq_hz);
+        float gain = 1.0f / (float)(st->pll_n + 1u);
+        if (gain < FREQ_ALPHA)
+            gain = FREQ_ALPHA;
+        else
+            st->pll_n++;
+        st->freq_hz += gain * (fm - st->freq_hz);
         clamp_freq(cfg, st);
     }
+    if (!st->pll_valid)
+        st->pll_n = 0u;  /* a new lock: the gain schedule starts again */
     st->pll_t_ns = r;
     st->pll_phase = ph;
     st->pll_axis = (uint8_t)i;
@@ -232,12 +240,14 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
             if (ax[i].usable)
                 snr0[i] = snr_of(ax[i].amp[0], ax[i].amp[1], nref);
         }
-        /* This frame's amplitudes stay those at the old frequency (a common
-         * factor for both channels: the ratio does not move); the next frame uses
-         * the one found. */
+        /* Found: fit again at the found frequency (3 % off, the whole-period
+         * window and the aliased harmonics leave ~1e-3 in Xm). Acquisition frames
+         * are rare; one costs ~3 ordinary ones, inside the M4's frame budget. */
         if (snr0[0] >= cfg->min_snr || snr0[1] >= cfg->min_snr) {
             acquire_freq(cfg, st, f, ax, snr0);
             clamp_freq(cfg, st);
+            for (int i = 0; i < 2; i++)
+                estimate(cfg, st, f, &ax[i]);
         }
     }
     float snr_frame[2] = {0.0f, 0.0f};

@@ -65,7 +65,7 @@ typedef struct {
     uint8_t pll_axis;       /* axis (0 X, 1 Y) and stage it came from: phases of */
     uint8_t pll_stage;      /* different pairs/stages are not comparable */
     uint8_t pll_valid;
-    uint8_t _pad3;
+    uint8_t pll_n;          /* phase updates since acquisition (loop gain schedule) */
     uint32_t acc_samples;
 } orvs_state_t;
 

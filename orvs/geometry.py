@@ -53,7 +53,7 @@ def quat_normalize(q: npt.ArrayLike) -> ArrayF:
 def quat_to_dcm(q: npt.ArrayLike) -> ArrayF:
     """Rotation matrix R_NB (body to NED) of scalar-first Hamilton quaternion(s)."""
     q0, q1, q2, q3 = np.moveaxis(quat_normalize(q), -1, 0)
-    r = np.empty(q0.shape + (3, 3))
+    r = np.empty((*q0.shape, 3, 3))
     r[..., 0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
     r[..., 0, 1] = 2 * (q1 * q2 - q0 * q3)
     r[..., 0, 2] = 2 * (q1 * q3 + q0 * q2)
@@ -166,8 +166,12 @@ def geodetic_to_ned(
     import pymap3d
 
     n, e, d = pymap3d.geodetic2ned(
-        np.asarray(lat_deg, float), np.asarray(lon_deg, float), np.asarray(h_m, float),
-        lat0_deg, lon0_deg, h0_m,
+        np.asarray(lat_deg, float),
+        np.asarray(lon_deg, float),
+        np.asarray(h_m, float),
+        lat0_deg,
+        lon0_deg,
+        h0_m,
     )
     return np.stack([np.asarray(n), np.asarray(e), np.asarray(d)], axis=-1)
 
@@ -183,9 +187,7 @@ def planar_stage_position(
     )
 
 
-def pan_tilt_from_angles(
-    angle_x: npt.ArrayLike, angle_y: npt.ArrayLike
-) -> tuple[ArrayF, ArrayF]:
+def pan_tilt_from_angles(angle_x: npt.ArrayLike, angle_y: npt.ArrayLike) -> tuple[ArrayF, ArrayF]:
     """Pan-tilt stage angles (rad) that put a beacon on the stage's boresight at
     sensor angles (rad).
 

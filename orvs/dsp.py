@@ -163,7 +163,9 @@ class CoreConfig:
         kw: dict[str, Any] = {}
         for f in dataclasses.fields(cls):
             v = getattr(c, f.name)
-            kw[f.name] = int(v) if f.name in _CFG_INT_FIELDS else float(v)
+            # float32 fields as their shortest decimal (0.05, not 0.05000000074505806):
+            # the same float32 goes back to C
+            kw[f.name] = int(v) if f.name in _CFG_INT_FIELDS else float(str(np.float32(v)))
         kw["estimator"] = Estimator(kw["estimator"])
         kw["plan"] = Plan(kw["plan"])
         return cls(**kw)

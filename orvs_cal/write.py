@@ -122,9 +122,18 @@ def write_and_verify(
     from orvs.caltable import CalTable
 
     CalTable.from_bytes(back)  # the read-back parses and its CRC checks
+    # the sensor's health message must then name this table as the one in use
+    tid = int(table.table_id)
+    st = link.recv(protocol.STATUS, 5.0, pred=lambda m: m.table_id == tid)
+    if st is None or st.table_state != 1 or st.table_crc != crc:
+        raise OrvsError(
+            f"{link.port}: the sensor does not report table {tid} (CRC {crc:08x}) in use "
+            "after writing it"
+        )
     return {
         "bytes": len(data),
         "crc": f"{crc:08x}",
-        "table_id": int(table.table_id),
+        "table_id": tid,
         "readback_equal": True,
+        "in_use": True,
     }

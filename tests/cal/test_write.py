@@ -47,7 +47,7 @@ def test_write_read_back_and_refusals(tmp_path, capsys) -> None:
             == 0
         )
         out = json.loads(capsys.readouterr().out)
-        assert out["readback_equal"] and out["table_id"] == 1234
+        assert out["readback_equal"] and out["in_use"] and out["table_id"] == 1234
         assert (tmp_path / "vb" / "sensor_table.bin").read_bytes() == good.read_bytes()
         link = SensorLink(bench.sensor_port)
         try:

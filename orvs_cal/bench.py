@@ -112,6 +112,12 @@ def run_bench(
         "write": wr,
         "live_calibrated_error_deg": live_err,
         "report": str(html),
+        "sensor": rec.header.get("sensor_status"),
+        "notes": "heldout_* and *_heldout_*: systematic error magnitude |(dx, dy)| on the "
+        "held-out grid (inset half a cell), the sensor's noiseless reading through each "
+        "model (heldout_*: the written firmware table) against the true angles; "
+        "heldout_measured_rms_deg includes the averaged noise; bench_time_s: simulated "
+        "time of the 25 x 25 grid",
     }
     if res["smooth_13x13_heldout_rms_deg"] and res["baseline_25x25_heldout_rms_deg"]:
         res["smooth13_vs_bilinear25_ratio"] = (

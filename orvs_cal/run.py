@@ -148,6 +148,26 @@ def prepare_cnc(cnc: GrblDriver, home: bool, unlock: bool) -> None:
         cnc.home()
 
 
+def sensor_settings(sensor: SensorLink) -> dict[str, Any] | None:
+    """The sensor's firmware version, estimator, plan and table from its 1 Hz
+    ORVS_STATUS (for the record's header and the report)."""
+    from orvs import protocol
+
+    m = sensor.recv(protocol.STATUS, 3.0)
+    if m is None:
+        return None
+    est = {0: "rectified", 1: "lockin"}.get(int(m.estimator), str(m.estimator))
+    pl = {0: "thesis", 1: "simultaneous"}.get(int(m.plan), str(m.plan))
+    return {
+        "fw_version": f"{m.fw_version >> 16}.{(m.fw_version >> 8) & 255}.{m.fw_version & 255}",
+        "estimator": est,
+        "plan": pl,
+        "table_id": int(m.table_id),
+        "table_state": int(m.table_state),
+        "meas_rate_hz": float(m.meas_rate_hz),
+    }
+
+
 def run_plan(
     plan: Plan,
     rec_path: Path,
@@ -167,7 +187,9 @@ def run_plan(
                 "sensor_time_s": 0.0,
                 "complete": True,
             }
-    else:
+    cfg = Config.from_dict(plan.config)
+    sensor = SensorLink(bench.sensor_port, timeout_s=cfg.acquire.sensor_timeout_s)
+    if not resume:
         rec = record.create(
             rec_path,
             plan,
@@ -175,10 +197,9 @@ def run_plan(
                 "cnc": bench.cnc_port,
                 "sensor": bench.sensor_port,
                 "virtual": bench.virtual is not None,
+                "sensor_status": sensor_settings(sensor),
             },
         )
-    cfg = Config.from_dict(plan.config)
-    sensor = SensorLink(bench.sensor_port, timeout_s=cfg.acquire.sensor_timeout_s)
     cnc = GrblDriver(bench.cnc_port, wait=sensor.wait)
     try:
         prepare_cnc(cnc, home, unlock)

@@ -279,7 +279,10 @@ def run_bench(
 ) -> dict[str, Any]:
     """Run (or resume from ``checkpoint``, a JSON-lines file) and aggregate."""
     tasks = [(w, i, bp) for w in bp.winds for i in range(bp.runs)]
-    key = json.dumps(asdict(bp), sort_keys=True)
+    from orvs_validate.ahrs.config import AhrsConfig
+
+    # Runs are reused only with the same parameters and the same filter defaults.
+    key = json.dumps({"bench": asdict(bp), "ahrs": asdict(AhrsConfig())}, sort_keys=True)
     done: dict[tuple[float, int], dict[str, Any]] = {}
     if checkpoint is not None and checkpoint.exists():
         for line in checkpoint.read_text().splitlines():

@@ -22,7 +22,7 @@ class EkfConfig:
     gyro_bias_walk: float = 2.0e-5
     accel_noise: float = 0.981
     accel_noise_nogps: float = 3.0
-    mag_noise: float = 0.03
+    mag_noise: float = 0.1
     gps_vel_sigma_h: float = 0.05
     gps_vel_sigma_v: float = 0.10
     gps_latency_s: float = 0.10

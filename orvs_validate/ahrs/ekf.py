@@ -294,7 +294,14 @@ def run_ekf(
 
     # IMU gaps.
     dts = np.diff(t)
-    gap_idx = np.flatnonzero(dts > e.imu_max_gap_s)
+    dt_med = float(np.median(dts))
+    if dt_med > 0.02:
+        notes.append(
+            f"IMU at {1 / dt_med:.0f} Hz (telemetry rate?): rotation between samples is poorly "
+            "integrated and vibration aliases (thesis 7.2); expect a degraded estimate"
+        )
+    gap_limit = max(e.imu_max_gap_s, 5.0 * dt_med)
+    gap_idx = np.flatnonzero(dts > gap_limit)
     for i in gap_idx:
         flags.append(
             Flag(
@@ -565,7 +572,7 @@ def run_ekf(
         out_bs[k] = np.sqrt(np.maximum(np.diag(filt.P)[4:], 0.0))
         if k + 1 < n:
             t_next = float(t[k + 1])
-            if t_next - tk > e.imu_max_gap_s:
+            if t_next - tk > gap_limit:
                 filt.inflate(t_next - tk)
                 # Events inside a gap are processed at their times with the attitude held.
                 while ev < n_ev and ev_t_a[ev] < t_next:

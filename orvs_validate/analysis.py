@@ -124,6 +124,8 @@ class Analysis:
             "roll_bias_sigma_deg": D(fj.roll_bias_sigma),
             "pitch_bias_deg": D(fj.pitch_bias),
             "pitch_bias_sigma_deg": D(fj.pitch_bias_sigma),
+            "yaw_bias_deg": D(fj.yaw_bias),
+            "yaw_bias_sigma_deg": D(fj.yaw_bias_sigma),
             "fit": {
                 "chi2_red": fj.chi2_red,
                 "residual_lag1_autocorrelation": fj.rho,
@@ -237,15 +239,22 @@ def analyse(
     }
     exp_x, exp_y = survey.expected_pitch_deg, survey.expected_roll_deg
     results: list[PassResult] = []
+    finite = np.ones(len(t), bool)
+    for (ppx, ppy), (gx, gy) in zip(pred.values(), band.values(), strict=True):
+        finite &= np.isfinite(ppx) & np.isfinite(ppy) & np.isfinite(gx) & np.isfinite(gy)
     for p in passes:
-        m = pid == p.index
+        m = (pid == p.index) & finite
+        if m.sum() < survey.min_samples:
+            notes.append(
+                f"pass {p.index} at {p.t0:.1f} s dropped: no usable prediction (fit diverged or beacon behind)"
+            )
+            continue
         stats: dict[str, dict[str, AxisStats]] = {}
         bounds: dict[str, float] = {}
         for mode in MODES:
             (ppx, ppy), (gx, gy) = pred[mode], band[mode]
-            okx = np.isfinite(ppx[m])
-            sxm = _stats((mx - ppx)[m][okx], sx[m][okx], gx[m][okx], exp_x)
-            sym = _stats((my - ppy)[m][okx], sy[m][okx], gy[m][okx], exp_y)
+            sxm = _stats((mx - ppx)[m], sx[m], gx[m], exp_x)
+            sym = _stats((my - ppy)[m], sy[m], gy[m], exp_y)
             stats[mode] = {"x": sxm, "y": sym}
             bounds[mode] = max(sxm.bound_deg, sym.bound_deg)
         results.append(
@@ -272,6 +281,8 @@ def analyse(
                 bound_deg=bounds,
             )
         )
+    if not results:
+        raise OrvsError(f"{sensor_name}: no pass has a usable prediction")
     flight_bound = {md: max(r.bound_deg[md] for r in results) for md in MODES}
     if not np.isfinite(lb).any():
         notes.append("link-budget sigma unavailable (link_budget package not importable)")

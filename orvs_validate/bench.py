@@ -25,9 +25,10 @@ from typing import Any
 import numpy as np
 
 
-def _true_max_error_deg(analysis: Any, truth_npz: Path) -> float:
+def true_max_error_deg(t: np.ndarray, truth_npz: Path) -> float:
+    """Largest true attitude-induced angle error (deg, either axis) at the
+    measurement times ``t`` (autopilot clock) of a synthetic flight."""
     tr = np.load(truth_npz)
-    t = analysis.samples.t
     j = np.clip(np.searchsorted(tr["t_meas"], t), 1, len(tr["t_meas"]) - 1)
     j = np.where(np.abs(tr["t_meas"][j - 1] - t) < np.abs(tr["t_meas"][j] - t), j - 1, j)
     e = np.concatenate([tr["att_err_angle_x"][j], tr["att_err_angle_y"][j]])
@@ -71,7 +72,7 @@ def run_bench(out: str | Path, hour_s: float = 3600.0) -> dict[str, Any]:
     res["pitch_bias_error_deg"] = abs(s1["pitch_bias_deg"] - m1["bias_pitch_deg"])
     res["rtk_roll_bias_deg"] = [s1["roll_bias_deg"], s1["roll_bias_sigma_deg"]]
     res["rtk_pitch_bias_deg"] = [s1["pitch_bias_deg"], s1["pitch_bias_sigma_deg"]]
-    true1 = _true_max_error_deg(a1, f1 / "truth.npz")
+    true1 = true_max_error_deg(a1.samples.t, f1 / "truth.npz")
     res["rtk_bound_deg"] = a1.bound_deg
     res["rtk_true_max_error_deg"] = true1
 
@@ -90,7 +91,7 @@ def run_bench(out: str | Path, hour_s: float = 3600.0) -> dict[str, Any]:
     )
     a2 = next(iter(r2.analyses.values()))
     s2 = a2.summary()
-    true2 = _true_max_error_deg(a2, f2 / "truth.npz")
+    true2 = true_max_error_deg(a2.samples.t, f2 / "truth.npz")
     # the clock, recovered from the RTK flight's separate sensor log
     r1s = run_validation(
         f1 / "flight.tlog",

@@ -87,11 +87,13 @@ def make_track(att: AttitudeSeries, pos: PositionSeries, survey: Survey, t: Arra
     return Track(t=t, q=q, p_ant=p, ok=ok_q & ok_p)
 
 
-def apply_bias(q: ArrayF, roll_bias: float | ArrayF, pitch_bias: float | ArrayF) -> ArrayF:
-    """Attitude with an Euler roll/pitch bias removed (rad): the estimate said
-    roll + b_r, the corrected attitude is roll."""
+def apply_bias(
+    q: ArrayF, roll_bias: float | ArrayF, pitch_bias: float | ArrayF, yaw_bias: float | ArrayF = 0.0
+) -> ArrayF:
+    """Attitude with an Euler bias removed (rad): the estimate said roll + b_r,
+    the corrected attitude is roll (likewise pitch, yaw)."""
     r, p, y = euler_from_quat(q)
-    return quat_from_euler(r - roll_bias, p - pitch_bias, y)
+    return quat_from_euler(r - roll_bias, p - pitch_bias, y - yaw_bias)
 
 
 def predict_angles(

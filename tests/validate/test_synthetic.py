@@ -1,0 +1,159 @@
+"""Synthetic flights (orvs sim flight) validated end to end through the CLI.
+
+Injected attitude-estimate bias: roll +0.3 deg, pitch -0.2 deg (the issue's
+targets). Flights are 420 s here (the bench flies 600 s)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orvs.cli import main
+from orvs.errors import OrvsError
+
+
+def _sim(out: Path, *args: str) -> dict:
+    rc = main(["sim", "flight", "--out", str(out), "--json", *args])
+    assert rc == 0
+    return json.loads((out / "truth.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def rtk(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rtk")
+    meta = _sim(d, "--duration", "420", "--gps", "rtk", "--seed", "21", "--separate-sensor")
+    return d, meta
+
+
+@pytest.fixture(scope="module")
+def thesis(tmp_path_factory):
+    d = tmp_path_factory.mktemp("thesis")
+    meta = _sim(d, "--duration", "420", "--gps", "thesis", "--seed", "22")
+    return d, meta
+
+
+def _true_max(truth: Path, summary: dict) -> float:
+    """True attitude-induced angle error over the passes the report used."""
+    from orvs_validate.bench import true_max_error_deg
+
+    t = np.load(truth)["t_meas"]
+    used = np.zeros(len(t), bool)
+    for p in summary["passes"]:
+        used |= (t >= p["t0"]) & (t <= p["t1"])
+    return true_max_error_deg(t[used], truth)
+
+
+def test_flight_tlog_is_a_real_mavlink_log_at_the_thesis_rates(rtk):
+    from orvs_validate.readers import read_log
+
+    d, meta = rtk
+    log = read_log(d / "flight.tlog", progress=False)
+    rate = lambda t: (len(t) - 1) / (t[-1] - t[0])  # noqa: E731
+    assert rate(log.imu["HIGHRES_IMU"].t) == pytest.approx(200, rel=0.01)
+    assert rate(log.position["GPS_RAW_INT"].t) == pytest.approx(5, rel=0.02)
+    assert rate(log.sensor.t) == pytest.approx(50, rel=0.01)
+    assert log.sensor.clock == "autopilot"
+    assert meta["n_valid"] > 300  # the beacon is seen on every pass
+    # the separate recording carries the sensor's own clock: 1.37 s, 50 ppm
+    s = read_log(d / "sensor.tlog", progress=False).sensor
+    assert s.clock == "sensor"
+    k = np.searchsorted(log.sensor.seq, s.seq[100])
+    assert log.sensor.t[k] - s.t[100] == pytest.approx(1.37 + 50e-6 * s.t[100], abs=1e-5)
+
+
+def test_rtk_flight_recovers_the_biases_and_bounds_the_error(rtk, capsys):
+    d, meta = rtk
+    out = d / "report"
+    rc = main(
+        [
+            "validate",
+            "run",
+            str(d / "flight.tlog"),
+            "--survey",
+            str(d / "survey.toml"),
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "attitude error bound" in text and "report.html" in text
+    s = json.loads((out / "summary.json").read_text())["results"]["log"]
+    assert s["roll_bias_deg"] == pytest.approx(0.3, abs=0.05)
+    assert s["pitch_bias_deg"] == pytest.approx(-0.2, abs=0.05)
+    assert 0 < s["roll_bias_sigma_deg"] < 0.05
+    assert s["bound_deg"]["thesis"] >= _true_max(d / "truth.npz", s)
+    html = (out / "report.html").read_text()
+    assert "data:image/png;base64," in html and "http://" not in html and "https://" not in html
+    assert (out / "passes_grid_1.png").stat().st_size > 10_000
+    assert (out / "flight.rrd").stat().st_size > 10_000
+
+
+def test_separate_sensor_log_clock_is_recovered(rtk):
+    from orvs_validate.run import run_validation
+
+    d, _ = rtk
+    r = run_validation(
+        d / "flight.tlog",
+        d / "sensor.tlog",
+        d / "survey.toml",
+        d / "report_s",
+        progress=False,
+        rrd=False,
+    )
+    al = next(iter(r.analyses.values())).alignment
+    assert al.method == "estimated"
+    assert abs(al.offset_s - 1.37) < 0.005  # 5 ms
+    assert abs(al.drift_ppm - 50.0) < max(
+        8.0, 3 * al.drift_sigma_ppm
+    )  # 420 s: the bench's 600 s gets 5 ppm
+    assert al.drift_sigma_ppm < 10.0
+
+
+def test_thesis_grade_gps_bound_contains_the_true_error(thesis):
+    from orvs_validate.run import run_validation
+
+    d, meta = thesis
+    r = run_validation(
+        d / "flight.tlog", None, d / "survey.toml", d / "report", progress=False, rrd=False
+    )
+    a = next(iter(r.analyses.values()))
+    s = a.summary()
+    true = _true_max(d / "truth.npz", s)
+    assert a.bound_deg["thesis"] >= true
+    # removing the per-pass drift tightens the bound a lot against the raw GPS
+    assert s["bound_tightening_deg"] > 1.0
+    # the biases are stated with an uncertainty that covers the truth (3 sigma)
+    assert abs(s["roll_bias_deg"] - 0.3) < 3 * s["roll_bias_sigma_deg"] + 0.05
+
+
+def test_sensor_stream_outside_the_flight_and_beacon_never_in_view(rtk, tmp_path):
+    from orvs_validate.run import run_validation
+
+    d, _ = rtk
+    sv = tmp_path / "survey.toml"
+    sv.write_text((d / "survey.toml").read_text() + "\n[time]\nsensor_offset_s = 5000.0\n")
+    with pytest.raises(
+        OrvsError, match=r"sensor\.tlog: .* the sensor stream does not overlap the flight"
+    ):
+        run_validation(
+            d / "flight.tlog", d / "sensor.tlog", sv, tmp_path / "o", progress=False, rrd=False
+        )
+    early = tmp_path / "early"
+    _sim(early, "--duration", "25", "--gps", "rtk", "--sensor", "analytic")  # before the first pass
+    with pytest.raises(
+        OrvsError,
+        match=r"flight\.tlog: none of \d+ ORVS measurements is valid: the beacon was never in view",
+    ):
+        run_validation(
+            early / "flight.tlog",
+            None,
+            early / "survey.toml",
+            tmp_path / "o2",
+            progress=False,
+            rrd=False,
+        )

@@ -33,7 +33,7 @@ class BenchConfig:
     travel_x_mm: tuple[float, float] = (-1500.0, 0.0)  # configured limits (checked first)
     travel_y_mm: tuple[float, float] = (-1500.0, 0.0)
     feed_mm_min: float = 8000.0  # move feed
-    accel_mm_s2: float = 500.0  # for the time estimate (GRBL $120/$121)
+    accel_mm_s2: float = 800.0  # for the time estimate (GRBL $120/$121)
     power_density_w_m2: float = 0.8e-3  # beacon at the aperture (thesis Fig. 6.7: 0.8 mW/m^2)
 
 

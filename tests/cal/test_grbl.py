@@ -54,11 +54,12 @@ def test_move_takes_trapezoid_time_and_reports_run(cnc_rig) -> None:
     d.unlock()
     x0 = d.status().mpos[0]
     t0 = cnc_rig.clock.now_s()
-    d.move_to(x0 - 100.0, -750.0, 6000)  # 100 mm at 100 mm/s, 500 mm/s^2
+    d.move_to(x0 - 100.0, -750.0, 6000)  # 100 mm at 100 mm/s
     seen_run = d.status().state == "Run"
     st = d.wait_idle((x0 - 100.0, -750.0), poll_s=0.005, max_s=20)
     dt = cnc_rig.clock.now_s() - t0
-    expect = 100 / 100 + 100 / 500  # cruise + the time lost to accel and decel
+    accel = cnc_rig.grbl.st.settings[120]  # mm/s^2 ($120 = $121)
+    expect = 100 / 100 + 100 / accel  # cruise + the time lost to accel and decel
     assert seen_run
     assert st.mpos[0] == pytest.approx(x0 - 100.0, abs=1e-3)
     assert expect - 0.01 < dt < expect + 0.4

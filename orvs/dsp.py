@@ -229,6 +229,8 @@ class PairEst:
     t_centre_ns: float
     n: np.ndarray
     saturated: bool
+    phase_rad: float = 0.0  # lockin: sum's fundamental ~ cos(2 pi f (t - t_ref) + phase)
+    t_ref_ns: int = 0  # lockin: that reference time [ns from frame t0]
 
 
 @dataclass
@@ -471,6 +473,8 @@ def _pair(e: Any) -> PairEst:
         t_centre_ns=float(e.t_centre_ns),
         n=np.array(list(e.n), dtype=np.int64),
         saturated=bool(e.saturated),
+        phase_rad=float(e.phase_rad),
+        t_ref_ns=int(e.t_ref_ns),
     )
 
 

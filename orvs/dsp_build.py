@@ -123,6 +123,8 @@ typedef struct {
     float t_centre_ns;
     uint16_t n[2];
     uint8_t saturated;
+    float phase_rad;
+    uint32_t t_ref_ns;
     ...;
 } orvs_pair_est_t;
 

@@ -140,9 +140,14 @@ def test_track_freq_against_dense_search(dsp, make_scene, plan, offset):
 
 def test_pure_sine_amplitude_exact(dsp, make_scene):
     """No unmodelled harmonics, no noise: the fit returns the amplitudes."""
-    cfg, fs = frames(dsp, make_scene, 1, n=1, harmonics=False, freq_hz=1013.0)
-    e = dsp.lockin(fs[0], 1, 2, 1013.0, cfg)
+    cfg, fs = frames(dsp, make_scene, 1, n=1, harmonics=False, freq_hz=1013.0, phase=0.7)
+    f = fs[0]
+    e = dsp.lockin(f, 1, 2, 1013.0, cfg)
     np.testing.assert_allclose(e.amp, [3000.0, 1200.0], atol=0.6)
+    # the reported phase: sin(th) = cos(th - pi/2), th = 2 pi f t_abs + 0.7
+    t_ref_abs = (f.t0_us * 1000 + e.t_ref_ns) * 1e-9
+    want = (2 * np.pi * 1013.0 * t_ref_abs + 0.7 - np.pi / 2 + np.pi) % (2 * np.pi) - np.pi
+    assert e.phase_rad == pytest.approx(want, abs=1e-3)
 
 
 @pytest.mark.parametrize("plan", [0, 1])

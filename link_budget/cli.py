@@ -359,6 +359,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from link_budget.bench import run_bench
 
     fe = _frontend(args)
+    if args.n < 10 or args.points < 2 or not args.pmin < args.pmax:
+        raise OrvsError(
+            "--n/--points/--pmin/--pmax: need n >= 10 measurements, >= 2 points, pmin < pmax"
+        )
     t0 = time.perf_counter()
     obj = run_bench(
         fe,
@@ -369,6 +373,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         checkpoint=Path(args.checkpoint) if args.checkpoint else None,
         progress=not args.no_progress,
         plot=Path(args.plot) if args.plot else None,
+        pmin_mw=_positive("--pmin", "mW/m^2", args.pmin),
+        pmax_mw=_positive("--pmax", "mW/m^2", args.pmax),
     )
     obj["elapsed_s"] = time.perf_counter() - t0
     if args.json != "-":

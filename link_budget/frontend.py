@@ -175,6 +175,8 @@ class Ambient:
     photocurrent_a: float = _f("A", strict=False)
     flicker_hz: float = _f("Hz")
     flicker_depth: tuple[float, ...] = _list("1")
+    centroid_x: float = _f("1", -1.0, strict=False, hi=1.0)
+    centroid_y: float = _f("1", -1.0, strict=False, hi=1.0)
     source: str = _s()
 
 

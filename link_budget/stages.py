@@ -261,17 +261,28 @@ def gain_at(fe: FrontEnd, f_hz: float, stage: int) -> float:
 
 
 def _miso_ss(nums: list[Poly], den: Poly) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """State space of a multi-input single-output TF with common denominator
-    (the dual of scipy's SIMO tf2ss)."""
-    from scipy import signal
-
-    n = len(den) - 1
+    """State space of a multi-input single-output TF with a common denominator:
+    the observable canonical form (dual of the controllable form scipy's tf2ss
+    gives for one input and several outputs). Kept here so that building the
+    model does not import scipy.signal (slow to import)."""
+    den = np.trim_zeros(np.asarray(den, dtype=float), "f")
+    a = den / den[0]
+    n = len(a) - 1
     num = np.zeros((len(nums), n + 1))
     for i, b in enumerate(nums):
-        b = np.trim_zeros(np.asarray(b, dtype=float), "f")
+        b = np.trim_zeros(np.asarray(b, dtype=float), "f") / den[0]
+        if len(b) > n + 1:
+            raise ValueError("improper transfer function")
         num[i, n + 1 - len(b) :] = b
-    a, b, c, d = signal.tf2ss(num, den)
-    return a.T, c.T, b.T, d.T
+    d = num[:, 0]
+    c = num[:, 1:] - d[:, None] * a[None, 1:]  # (inputs, n)
+    # controllable form of the SIMO dual: A_c, B_c = e1, C_c = c; transpose it
+    a_c = np.zeros((n, n))
+    a_c[0, :] = -a[1:]
+    a_c[1:, :-1] = np.eye(n - 1)
+    b_c = np.zeros((n, 1))
+    b_c[0, 0] = 1.0
+    return a_c.T, c.T, b_c.T, d[None, :]
 
 
 def _common(tfs: list[TF]) -> tuple[list[Poly], Poly]:

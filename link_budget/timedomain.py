@@ -224,6 +224,9 @@ class FrontEndModel:
         h = (r[:, None, :] / (1j * self._flk_w[None, :, None] - m.lam[None, None, :])).sum(axis=2)
         self._flk_amp = ambient.photocurrent_a * depth[None, :] * np.abs(h)  # (2, K) [V]
         self._flk_ph = np.angle(h) + self._rng.uniform(0, 2 * math.pi, len(depth))[None, :]
+        # each electrode's share of the background (mean 1): where its centroid falls
+        cx, cy = ambient.centroid_x, ambient.centroid_y
+        self._amb_share = np.array([1 + cx, 1 - cx, 1 + cy, 1 - cy])
 
         # Noise: block-diagonal modes [base process | unit shot process of the
         # electrode's photocurrent]. Stationary modal covariance in closed form:
@@ -311,7 +314,7 @@ class FrontEndModel:
         v = i_e[CHANNEL_ELECTRODE[ch]] * self.square_response(t, row)
         if self._flk_w.size:
             ts = t.astype(np.float64) * 1e-9
-            v += (
+            v += self._amb_share[CHANNEL_ELECTRODE[ch]] * (
                 self._flk_amp[row] * np.cos(ts[:, None] * self._flk_w[None, :] + self._flk_ph[row])
             ).sum(axis=1)
         return v
@@ -459,7 +462,7 @@ class FrontEndModel:
         v = i_e[elec] * self.square_response(t, row)
         if self._flk_w.size:
             ts = t.astype(np.float64) * 1e-9
-            v += (
+            v += self._amb_share[elec] * (
                 self._flk_amp[row] * np.cos(ts[:, None] * self._flk_w[None, :] + self._flk_ph[row])
             ).sum(axis=1)
         if self.noise:

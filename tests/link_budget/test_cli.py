@@ -103,11 +103,11 @@ def test_bench_json_object_and_plots(capsys: pytest.CaptureFixture[str], tmp_pat
         capsys,
         "bench",
         "--n",
-        "24",
+        "20",
         "--points",
-        "3",
+        "2",
         "--pmin",
-        "0.2",
+        "0.25",
         "--pmax",
         "2",
         "--jobs",
@@ -143,8 +143,10 @@ def test_bench_json_object_and_plots(capsys: pytest.CaptureFixture[str], tmp_pat
     svg = tmp_path / "fig68.svg"
     rc, out, _ = run(capsys, "plot", str(js), "--out", str(svg))
     assert rc == 0 and svg.read_text().lstrip().startswith("<?xml")
+    # the sweep spans the requested range, and the thesis config crosses 0.1 deg in it
+    assert obj["power_densities_mw_m2"] == pytest.approx([0.25, 2.0])
+    assert thesis[0]["power_density_for_0p1deg_mw_m2"] is not None
     # range from the simulated thesis config
     rc, out, _ = run(capsys, "range", "--bench-json", str(js), "--json")
     r = json.loads(out)
-    if thesis[0]["power_density_for_0p1deg_mw_m2"] is not None:
-        assert math.isfinite(r["range_m"]) and "simulated" in r["source"]
+    assert rc == 0 and math.isfinite(r["range_m"]) and "simulated" in r["source"]

@@ -136,3 +136,29 @@ def test_power_for_sigma_interpolates_log_log() -> None:
     ]
     p = sweep.power_for_sigma(rows)
     assert p == pytest.approx(10 ** (-3 + math.log10(2) / math.log10(10)), rel=1e-9)
+
+
+def test_fluorescent_light_spoils_the_thesis_config_daylight_does_not() -> None:
+    """Thesis 6.2.3: lab fluorescent light put noise in the pass band and the
+    predicted performance was reached only with the lights off; outdoors (DC
+    background, its shot noise small) the noise floor was the same as dark."""
+
+    def rms_error(ambient: str) -> float:
+        r = sweep.run_point(
+            FE,
+            "thesis",
+            1,
+            ("rectified",),
+            0.7e-3,
+            80,
+            seed=9,
+            variant="excess",
+            with_bound=False,
+            ambient=ambient,
+        )[0]
+        assert r.sigma_deg is not None and r.bias_deg is not None
+        return math.hypot(r.sigma_deg, r.bias_deg)
+
+    dark, outdoor, fluo = rms_error("dark"), rms_error("outdoor"), rms_error("fluorescent")
+    assert outdoor == pytest.approx(dark, rel=0.10)
+    assert fluo > 2 * dark

@@ -154,6 +154,34 @@ def run_bench(
                     fe, plan, est, p_mw * 1e-3, n_frames=max(20, min(100, n // 4)), seed=seed
                 )
                 floors.append({"plan": plan, "estimator": est, "power_density_mw_m2": p_mw, **fl})
+    # thesis 6.2.3: lab fluorescent light vs lights off vs outdoors, at 0.7 mW/m^2
+    from link_budget.sweep import run_point
+
+    ambient = []
+    for cfg in (thesis_cfg, Config("simultaneous", "lockin", 9)):
+        for amb in ("dark", "outdoor", "fluorescent"):
+            r = run_point(
+                fe,
+                cfg.plan,
+                cfg.windows_averaged,
+                (cfg.estimator,),
+                0.7e-3,
+                max(40, n // 4),
+                seed=seed,
+                variant=BENCH_VARIANT,
+                with_bound=False,
+                ambient=amb,
+            )[0]
+            err = None if r.sigma_deg is None else math.hypot(r.sigma_deg, r.bias_deg or 0.0)
+            ambient.append(
+                {
+                    "config": cfg.label,
+                    "ambient": amb,
+                    "sigma_deg": r.sigma_deg,
+                    "bias_deg": r.bias_deg,
+                    "rms_error_deg": err,
+                }
+            )
     sweep = sweep_object(fe, spec, res)
     sweep_t = sweep_object(fe, spec_t, res_t)
     speed = model_speed_us(fe)
@@ -183,6 +211,7 @@ def run_bench(
         "eq67_over_simulated": eq67,
         "model_us_per_frame": speed,
         "phase_floor": floors,
+        "ambient_at_0p7_mw_m2": ambient,
         "analytic": {
             "min_power_density_thesis_rule_no_loss_uw_m2": analytic.min_power_density_w_m2(fe)
             * 1e6,
@@ -262,6 +291,10 @@ def format_table(obj: dict[str, Any]) -> str:
             f"  {fl['plan']:13s} {fl['estimator']:9s} at {fl['power_density_mw_m2']:5g} mW/m^2: "
             f"{fl['sigma_xm']:.2e} ({fl['sigma_deg']:.4f} deg)"
         )
+    if obj.get("ambient_at_0p7_mw_m2"):
+        lines.append("ambient light at 0.7 mW/m^2 (RMS error incl. bias, deg):")
+        for a in obj["ambient_at_0p7_mw_m2"]:
+            lines.append(f"  {a['config']:26s} {a['ambient']:12s} {f(a['rms_error_deg'], '.3f')}")
     sp = obj.get("model_us_per_frame", {})
     if sp:
         lines.append("model cost per frame: " + ", ".join(f"{k} {v:.0f} us" for k, v in sp.items()))

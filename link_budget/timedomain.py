@@ -28,13 +28,14 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from link_budget.frontend import Ambient, FrontEnd
+from link_budget.frontend import Ambient, Beacon, FrontEnd
 from link_budget.stages import NOISE_SOURCES, Q_E, chain_ss, noise_densities
 
 ArrayF = npt.NDArray[np.float64]
@@ -557,6 +558,21 @@ class FrontEndModel:
                 self._jitter * math.sqrt(max(dt, 0.0)) * float(self._rng.standard_normal())
             )
         self._t_call_ns = t0_ns
+
+    def sample_fn(
+        self, angle_x: float, angle_y: float, power_density_w_m2: float
+    ) -> Callable[[npt.NDArray[np.uint8], npt.NDArray[np.int64]], npt.NDArray[np.uint16]]:
+        """The core binding's sample_fn for a fixed beacon direction [rad] and power
+        density [W/m^2]: ``core.acquire(model.sample_fn(ax, ay, phi), t0_ns)``."""
+        return lambda ch, t: self.sample(ch, t, angle_x, angle_y, power_density_w_m2)
+
+    def beacon_sample_fn(
+        self, beacon: Beacon, range_m: float, angle_x: float, angle_y: float
+    ) -> Callable[[npt.NDArray[np.uint8], npt.NDArray[np.int64]], npt.NDArray[np.uint16]]:
+        """sample_fn for a beacon preset at a range [m] (Eq. 6.10) and direction [rad]."""
+        from link_budget.analytic import power_density
+
+        return self.sample_fn(angle_x, angle_y, float(power_density(beacon, range_m)))
 
     def __call__(self, *args: Any) -> npt.NDArray[np.uint16]:
         return self.sample(*args)

@@ -153,3 +153,46 @@ def test_killed_run_resumes_without_repeating_or_skipping(tmp_path) -> None:
     assert [p["index"] for p in after] == list(range(20))
     assert after[: len(before)] == before  # the record is append-only
     assert out["measured_now"] == 20 - len(before)
+
+
+def test_stalled_cnc_ends_run(tmp_path, capsys) -> None:
+    rec = tmp_path / "rec.jsonl"
+    rc, err = _run(capsys, *SMALL, "--record", str(rec), "--inject", "stall@3")
+    assert rc == 2 and "point 2" in err and "CNC stalled" in err and "--resume" in err
+    assert _indices(rec) == [0, 1]
+
+
+def test_sim_cnc_command_speaks_grbl(tmp_path) -> None:
+    from orvs_cal.grbl import GrblDriver
+
+    link = tmp_path / "cnc.tty"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "orvs.cli",
+            "sim",
+            "cnc",
+            "--link",
+            str(link),
+            "--seconds",
+            "20",
+            "--speed",
+            "20",
+            "--json",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        assert json.loads(proc.stdout.readline())["cnc"] == str(link)
+        d = GrblDriver(str(link))
+        assert d.status().state == "Alarm"  # homing enabled: locked at power-up
+        d.home()
+        st = d.wait_idle(None, poll_s=0.05, max_s=30)
+        assert st.mpos == (-2.0, -2.0, -2.0)  # GRBL's default: -pulloff after homing
+        d.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)

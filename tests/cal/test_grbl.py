@@ -165,3 +165,42 @@ def test_fault_stall_detected(cnc_rig) -> None:
     d.move_to(-1000, -750, 3000)
     with pytest.raises(Stalled, match=r"stalled"):
         d.wait_idle((-1000, -750), poll_s=0.02, max_s=30)
+
+
+def test_realtime_bytes_are_picked_out_of_a_line(cnc_rig) -> None:
+    s = _raw(cnc_rig.path)
+    s.write(b"$X\n")
+    _lines(s)
+    s.write(b"G53 G1 X-7?20 F6000\n")  # a '?' inside a line is a status request
+    out = _lines(s, 0.3)
+    assert any(x.startswith("<") for x in out) and "ok" in out
+    time.sleep(0.5)
+    s.write(b"?")
+    st = parse_status(next(x for x in _lines(s) if x.startswith("<")))
+    assert st is not None and st.mpos[0] == pytest.approx(-720.0)
+
+
+def test_sender_ignoring_the_rx_buffer_loses_bytes(cnc_rig) -> None:
+    s = _raw(cnc_rig.path)
+    s.write(b"$X\n")
+    _lines(s)
+    burst = b"".join(b"G53 G1 X-%d.000 Y-700.000 F100\n" % (700 + i) for i in range(40))
+    s.write(burst)  # 1.3 kB at once, no character counting: GRBL's 127 bytes overflow
+    time.sleep(0.5)
+    assert cnc_rig.grbl.st.rx_overflow > 0
+
+
+def test_config_errors_name_file_and_key(tmp_path) -> None:
+    from orvs.errors import OrvsError
+    from orvs_cal.benchgeom import load_config
+
+    p = tmp_path / "bench.toml"
+    p.write_text("[bench]\ndistanse_m = 3.0\n")
+    with pytest.raises(OrvsError, match=r"bench.toml: \[bench\]: unknown key 'distanse_m'"):
+        load_config(p)
+    p.write_text("[bench]\ndistance_m = -1\n")
+    with pytest.raises(OrvsError, match=r"distance_m must be > 0 m"):
+        load_config(p)
+    p.write_text("[bench\n")
+    with pytest.raises(OrvsError, match=r"not valid TOML"):
+        load_config(p)

@@ -231,8 +231,9 @@ def run_bench(
 
 
 def model_speed_us(fe: FrontEnd, frames: int = 300) -> dict[str, float]:
-    """Wall time of FrontEndModel.sample for one frame [us]: a simultaneous-plan
-    frame (200 samples, 4 channels) and a thesis-plan pair window (198 samples)."""
+    """CPU time of FrontEndModel.sample for one frame [us] (process time, so other
+    jobs on the machine do not inflate it): a simultaneous-plan frame (200
+    samples, 4 channels) and a thesis-plan pair window (198 samples)."""
     import time
 
     from link_budget.timedomain import FrontEndModel
@@ -245,10 +246,10 @@ def model_speed_us(fe: FrontEnd, frames: int = 300) -> dict[str, float]:
         ramp = np.arange(n, dtype=np.int64) * per
         m = FrontEndModel(fe, seed=0, variant=BENCH_VARIANT)
         m.sample(ch, ramp + 10**9, 0.0, 0.0, 0.5e-3)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for k in range(1, frames + 1):
             m.sample(ch, ramp + 10**9 + k * 2_200_000, 0.0, 0.0, 0.5e-3)
-        out[name] = (time.perf_counter() - t0) / frames * 1e6
+        out[name] = (time.process_time() - t0) / frames * 1e6
     return out
 
 
@@ -297,7 +298,9 @@ def format_table(obj: dict[str, Any]) -> str:
             lines.append(f"  {a['config']:26s} {a['ambient']:12s} {f(a['rms_error_deg'], '.3f')}")
     sp = obj.get("model_us_per_frame", {})
     if sp:
-        lines.append("model cost per frame: " + ", ".join(f"{k} {v:.0f} us" for k, v in sp.items()))
+        lines.append(
+            "model CPU time per frame: " + ", ".join(f"{k} {v:.0f} us" for k, v in sp.items())
+        )
     if "elapsed_s" in obj:
         lines.append(f"elapsed {obj['elapsed_s']:.0f} s")
     return "\n".join(lines)

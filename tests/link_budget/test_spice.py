@@ -27,8 +27,10 @@ def test_ngspice_gain_and_noise_match_model(tmp_path: Path) -> None:
 
 
 def test_ngspice_follows_frontend_toml(tmp_path: Path) -> None:
-    # double the transimpedance: the netlist must follow (values are not in the .cir)
+    # double the transimpedance (its corner stays 1 kHz): the netlist must follow,
+    # its values are not in the .cir
+    base = spice.run(load_frontend(), tmp_path / "base")
     fe = load_frontend().replace(**{"stage1.transimpedance_ohm": 100000.0})
-    r = spice.run(fe, tmp_path)
+    r = spice.run(fe, tmp_path / "double")
     assert r["g2"] == pytest.approx(S.gain_at(fe, 1000.0, 2), rel=0.10)
-    assert r["g2"] > 1.8 * 36000 * 32 * 0.7
+    assert r["g2"] / base["g2"] == pytest.approx(2.0, rel=0.01)

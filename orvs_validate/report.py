@@ -25,7 +25,6 @@ from orvs_validate.analysis import MODES, Analysis
 
 D = np.degrees
 GRID_ROWS = 8  # passes per grid page
-MAX_GRID_PAGES = 4
 
 
 def atomic_write(path: Path, data: bytes | str) -> None:
@@ -36,6 +35,7 @@ def atomic_write(path: Path, data: bytes | str) -> None:
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(b)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -46,7 +46,7 @@ def _save(fig: Any, path: Path) -> None:
     import io
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=90)
     atomic_write(path, buf.getvalue())
 
 
@@ -85,8 +85,13 @@ def make_plots(a: Analysis, out: Path, mode: str = "thesis") -> dict[str, list[P
     gx, gy = s.band[mode]
     t0 = float(s.t[0]) if len(s.t) else 0.0
     paths: dict[str, list[Path]] = {"grid": [], "enlarged": []}
-    n = len(a.passes)
-    pages = [a.passes[i : i + GRID_ROWS] for i in range(0, n, GRID_ROWS)][:MAX_GRID_PAGES]
+    for old in out.glob("passes_grid_*.png"):  # from an earlier run into the same folder
+        old.unlink()
+    # page 1: the first passes; page 2 (long flights): the passes with the largest bound
+    pages = [a.passes[:GRID_ROWS]]
+    if len(a.passes) > GRID_ROWS:
+        rest = sorted(a.passes[GRID_ROWS:], key=lambda r: -r.bound_deg[mode])[:GRID_ROWS]
+        pages.append(sorted(rest, key=lambda r: r.index))
     exp = min(a.expected_deg)  # one outer offset for both lines on the grid, like Fig. 7.9
     for pg, chunk in enumerate(pages):
         fig, axes = plt.subplots(len(chunk), 3, figsize=(13, 2.0 * len(chunk) + 0.8), squeeze=False)
@@ -222,7 +227,7 @@ Time alignment: {html.escape(al.method)}, offset {al.offset_s:.4f} &plusmn; {al.
 drift {al.drift_ppm:.2f} &plusmn; {al.drift_sigma_ppm:.2f} ppm.
 {a.n_valid} valid of {a.n_measurements} measurements in {len(a.passes)} passes ({a.dropped_runs} short runs dropped).</p>
 <h2>Passes (Fig. 7.9 style)</h2>{"".join(_img(p) for p in plots["grid"])}
-{"<p>(grid shows the first passes only; the table has all)</p>" if len(a.passes) > GRID_ROWS * MAX_GRID_PAGES else ""}
+{"<p>(first grid: the first passes; second grid: the passes with the largest bound among the rest; the table has all)</p>" if len(a.passes) > GRID_ROWS else ""}
 <h2>Enlarged pass (Fig. 7.10, 7.11 style)</h2>{"".join(_img(p) for p in plots["enlarged"])}
 <h2>Summary per pass (thesis mode; all modes in summary.json)</h2>
 <table><tr>{"".join(f"<th>{html.escape(h)}</th>" for h in head)}</tr>{"".join(rows)}</table>

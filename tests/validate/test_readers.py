@@ -60,7 +60,7 @@ def test_tlog_vtol(logs_dir):
     assert {"RAW_IMU", "SCALED_IMU2"} <= set(log.imu)
     acc = log.imu["SCALED_IMU2"].accel
     assert -10.5 < np.median(acc[:20, 2]) < -9.0  # mG -> m/s^2
-    r, p_, _y = euler_from_quat(att.q)
+    r = euler_from_quat(att.q)[0]
     assert np.max(np.abs(np.degrees(r))) < 90
     assert log.sensor is None  # no ORVS messages in this log
 

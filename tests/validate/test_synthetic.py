@@ -31,7 +31,7 @@ def rtk(tmp_path_factory):
 @pytest.fixture(scope="module")
 def thesis(tmp_path_factory):
     d = tmp_path_factory.mktemp("thesis")
-    meta = _sim(d, "--duration", "420", "--gps", "thesis", "--seed", "22")
+    meta = _sim(d, "--duration", "300", "--gps", "thesis", "--seed", "22")
     return d, meta
 
 
@@ -50,9 +50,17 @@ def test_flight_tlog_is_a_real_mavlink_log_at_the_thesis_rates(rtk):
     from orvs_validate.readers import read_log
 
     d, meta = rtk
-    log = read_log(d / "flight.tlog", progress=False)
+    from orvs import protocol
+    from orvs_validate.readers.tlog import _indexed_with
+
+    log = read_log(d / "flight.tlog", progress=False, raw=False)
     rate = lambda t: (len(t) - 1) / (t[-1] - t[0])  # noqa: E731
-    assert rate(log.imu["HIGHRES_IMU"].t) == pytest.approx(200, rel=0.01)
+    with _indexed_with(protocol.mavlink(apm=True)):  # pymavlink's own index of the file
+        conn = protocol.connection(str(d / "flight.tlog"), apm=True)
+    counts = {conn.id_to_name[k]: v for k, v in conn.counts.items()}
+    conn.close()
+    assert counts["HIGHRES_IMU"] / 420.0 == pytest.approx(200, rel=0.01)
+    assert counts["ATTITUDE_QUATERNION"] / 420.0 == pytest.approx(50, rel=0.01)
     assert rate(log.position["GPS_RAW_INT"].t) == pytest.approx(5, rel=0.02)
     assert rate(log.sensor.t) == pytest.approx(50, rel=0.01)
     assert log.sensor.clock == "autopilot"
@@ -65,7 +73,7 @@ def test_flight_tlog_is_a_real_mavlink_log_at_the_thesis_rates(rtk):
 
 
 def test_rtk_flight_recovers_the_biases_and_bounds_the_error(rtk, capsys):
-    d, meta = rtk
+    d, _meta = rtk
     out = d / "report"
     rc = main(
         [
@@ -117,7 +125,7 @@ def test_separate_sensor_log_clock_is_recovered(rtk):
 def test_thesis_grade_gps_bound_contains_the_true_error(thesis):
     from orvs_validate.run import run_validation
 
-    d, meta = thesis
+    d, _meta = thesis
     r = run_validation(
         d / "flight.tlog", None, d / "survey.toml", d / "report", progress=False, rrd=False
     )

@@ -455,6 +455,8 @@ class FrontEndModel:
             raise ValueError("sample times must increase (within and across calls)")
         if not math.isfinite(power_density_w_m2) or power_density_w_m2 < 0:
             raise ValueError(f"power_density_w_m2 must be >= 0 W/m^2, got {power_density_w_m2}")
+        if not (math.isfinite(angle_x) and math.isfinite(angle_y)):
+            raise ValueError(f"angles must be finite [rad], got {angle_x}, {angle_y}")
         self._advance_clock(int(t[0]))
         self._last_t = int(t[-1])
         elec = CHANNEL_ELECTRODE[ch]

@@ -122,6 +122,10 @@ def test_times_must_increase_and_inputs_checked() -> None:
         m.sample(np.array([9, 1], dtype=np.uint8), np.array([9000, 9500]), 0.0, 0.0, 1e-3)
     with pytest.raises(ValueError, match="power_density"):
         m.sample(ch, np.array([10000, 10500]), 0.0, 0.0, -1.0)
+    with pytest.raises(ValueError, match="finite"):
+        m.sample(ch, np.array([11000, 11500]), float("nan"), 0.0, 1e-3)
+    # a refused call leaves the model usable
+    assert m.sample(ch, np.array([12000, 12500]), 0.0, 0.0, 1e-3).dtype == np.uint16
 
 
 def test_seed_reproduces() -> None:

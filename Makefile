@@ -74,7 +74,7 @@ test-fuzz:
 	orvs_fw/tests/fuzz/run.sh $(FUZZ_BUILD) $${FUZZ_SECONDS:-12}
 
 fuzz: fuzz-build
-	FUZZ_SECONDS=$${FUZZ_SECONDS:-600} orvs_fw/tests/fuzz/run.sh $(FUZZ_BUILD) $${FUZZ_SECONDS:-600}
+	FUZZ_SECONDS=$${FUZZ_SECONDS:-600} orvs_fw/tests/fuzz/run.sh $(FUZZ_BUILD) $${FUZZ_SECONDS:-600} --per-target
 
 lint:
 	$(VENV)/bin/ruff check .

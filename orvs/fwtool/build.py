@@ -1,16 +1,14 @@
 """`orvs fw build`: cross-build the STM32F4 image and print its size report.
 
 Runs CMake with the port's arm-none-eabi toolchain file into build/arm (as
-`make arm` does), then `arm-none-eabi-size` on the .elf: flash = text + data,
-RAM = data + bss (the stack and heap regions the linker script reserves are in
-bss).
+`make arm` does) and prints the size and stack figures of the port's budget
+check, which fails the build when a budget is exceeded.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -28,25 +26,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def elf_sizes(elf: Path) -> dict[str, int]:
-    """text, data, bss [bytes] of an ARM .elf (Berkeley format of arm-none-eabi-size),
-    with flash_bytes = text + data and ram_bytes = data + bss."""
-    tool = shutil.which("arm-none-eabi-size")
-    if tool is None:
-        raise OrvsError("arm-none-eabi-size not found: install binutils-arm-none-eabi (make apt)")
-    out = subprocess.run([tool, "-B", str(elf)], capture_output=True, text=True)
-    if out.returncode != 0:
-        raise OrvsError(f"{elf}: arm-none-eabi-size failed: {out.stderr.strip()}")
-    lines = out.stdout.strip().splitlines()
-    if len(lines) < 2:
-        raise OrvsError(f"{elf}: unexpected arm-none-eabi-size output: {out.stdout!r}")
-    text, data, bss = (int(v) for v in lines[1].split()[:3])
-    return {
-        "text": text,
-        "data": data,
-        "bss": bss,
-        "flash_bytes": text + data,
-        "ram_bytes": data + bss,
-    }
+    """flash_bytes, ram_bytes, stack_worst_bytes and the budgets [bytes] of an ARM image.
+
+    The numbers are the port's budget check's (ports/stm32f4/budget.py, run by the
+    build), read from the ``<elf stem>_size.json`` it writes beside the .elf: one
+    definition of what counts as flash and RAM (for example ``.data`` holds the
+    flash-programming routine that runs from RAM, which ``size -B`` misfiles).
+    """
+    report = elf.with_name(elf.stem + "_size.json")
+    if not report.is_file():
+        raise OrvsError(f"{report}: missing; the ARM build writes it (make arm)")
+    try:
+        data = json.loads(report.read_text())
+        return {k: int(v) for k, v in data.items() if isinstance(v, int)}
+    except (ValueError, TypeError) as exc:
+        raise OrvsError(f"{report}: not a size report ({exc})") from exc
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,12 +64,11 @@ def run(args: argparse.Namespace) -> int:
         raise OrvsError(f"{elf}: not produced by the build")
     sizes = elf_sizes(elf)
     print(f"{elf}")
-    print(
-        f"  flash {sizes['flash_bytes']:8d} bytes (text {sizes['text']} + data {sizes['data']}) of 1048576"
-    )
-    print(
-        f"  RAM   {sizes['ram_bytes']:8d} bytes (data {sizes['data']} + bss {sizes['bss']}) of 196608 (128 K SRAM + 64 K CCM)"
-    )
+    for what in ("flash", "ram", "stack"):
+        used = sizes.get(f"{what}_bytes", sizes.get(f"{what}_worst_bytes"))
+        print(f"  {what:5s} {used:8d} bytes of a {sizes[f'budget_{what}_bytes']} byte budget")
+    for rep in ("_size_report.txt", "_stack_report.txt"):
+        print(f"  report: {elf.with_name(elf.stem + rep)}")
     if args.json:
         args.json.write_text(json.dumps({"elf": str(elf), **sizes}, indent=2) + "\n")
     return 0

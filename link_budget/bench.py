@@ -226,7 +226,7 @@ def run_bench(
     if plot is not None:
         from link_budget.plot import plot_sweep
 
-        obj["plot"] = str(plot_sweep(fe, sweep, plot))
+        obj["plot"] = str(plot_sweep(fe, sweep, plot, extra=[sweep_t]))
     return obj
 
 

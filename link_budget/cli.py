@@ -344,11 +344,14 @@ def cmd_plot(args: argparse.Namespace) -> int:
         obj = json.loads(Path(args.input).read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise OrvsError(f"{args.input}: not a sweep JSON ({exc})") from None
-    if isinstance(obj, dict) and "sweep" in obj:
+    extra = []
+    if isinstance(obj, dict) and "sweep" in obj:  # a bench object
+        if isinstance(obj.get("sweep_thesis_variant"), dict):
+            extra.append(obj["sweep_thesis_variant"])
         obj = obj["sweep"]
     if not isinstance(obj, dict) or "configs" not in obj:
         raise OrvsError(f"{args.input}: expected the object of `orvs link-budget sweep --json`")
-    out = plot_sweep(fe, obj, Path(args.out))
+    out = plot_sweep(fe, obj, Path(args.out), extra=extra)
     print(out)
     _emit(args, {"plot": str(out)})
     return 0

@@ -15,7 +15,14 @@ from orvs.errors import OrvsError
 _MARKERS = {"rectified": "o", "lockin": "s"}
 
 
-def plot_sweep(fe: FrontEnd, sweep: dict[str, Any], out: Path, *, title: str | None = None) -> Path:
+def plot_sweep(
+    fe: FrontEnd,
+    sweep: dict[str, Any],
+    out: Path,
+    *,
+    title: str | None = None,
+    extra: list[dict[str, Any]] | None = None,
+) -> Path:
     """Write the figure (format from the suffix: .png or .svg) and return its path.
 
     ``sweep`` is the object `orvs link-budget sweep --json` writes: ``configs``
@@ -71,6 +78,25 @@ def plot_sweep(fe: FrontEnd, sweep: dict[str, Any], out: Path, *, title: str | N
                 lw=1.0,
                 alpha=0.8,
                 label=f"Cramer-Rao bound, {c['plan']}, {c['windows_averaged']} window(s)",
+            )
+    for ex in extra or []:
+        for c in ex.get("configs", []):
+            pts = [p for p in c["points"] if p.get("sigma_deg")]
+            if not pts:
+                continue
+            x = np.array([p["power_density_w_m2"] for p in pts]) * 1e3
+            y = np.array([p["sigma_deg"] for p in pts])
+            ax.plot(
+                x,
+                y,
+                _MARKERS.get(c["estimator"], "^"),
+                mfc="none",
+                color="k",
+                ms=6,
+                ls=":",
+                lw=0.7,
+                label=f"{c['plan']}, {c['estimator']}, {c['windows_averaged']} window(s), "
+                f"variant '{ex.get('variant', '?')}'",
             )
     ax.axhline(0.1, color="0.5", lw=0.8)
     ax.axvline(0.7, color="0.5", lw=0.8, ls="-.")

@@ -9,8 +9,9 @@ Clock model: ``t_autopilot = offset + (1 + drift_ppm * 1e-6) * t_sensor``.
    offset per pass and axis (so GPS offsets and attitude biases do not pull the
    clock: within a straight pass they look like a time shift; the turbulence
    wiggles both streams share do not), robust (soft-L1) loss.
-The uncertainty is the Gauss-Newton covariance scaled by the reduced
-chi-square and the residuals' lag-1 autocorrelation.
+The uncertainty comes from the scatter of each pass's own best time shift
+about the fitted line (see the code: the residuals are smooth, so a
+per-sample covariance would be far too optimistic or, inflated, too loose).
 """
 
 from __future__ import annotations
@@ -53,10 +54,11 @@ def _grid_prediction(
         )
     tg = np.arange(t0, t1, 1.0 / rate_hz)
     tr = make_track(att, pos, survey, tg)
-    ax, ay, _ = predict_angles(tr.q, tr.p_ant, survey)
+    ax, ay, rng = predict_angles(tr.q, tr.p_ant, survey)
     ax[~tr.ok] = np.nan
     ay[~tr.ok] = np.nan
-    return tg, ax, ay
+    rng[~tr.ok] = np.nan
+    return tg, ax, ay, rng
 
 
 def estimate_alignment(
@@ -67,7 +69,6 @@ def estimate_alignment(
     sensor_name: str = "sensor log",
     log_name: str = "flight log",
 ) -> Alignment:
-    from scipy.optimize import least_squares
     from scipy.signal import fftconvolve
 
     fov = np.radians(survey.fov_half_deg)
@@ -81,7 +82,7 @@ def estimate_alignment(
         raise OrvsError(
             f"{sensor_name}: only {int(valid.sum())} valid measurements: the beacon was never in view"
         )
-    tg, gx, gy = _grid_prediction(att, pos, survey, rate_hz=100.0)
+    tg, gx, gy, grng = _grid_prediction(att, pos, survey, rate_hz=100.0)
     inview = np.isfinite(gx) & (np.abs(gx) < fov) & (np.abs(gy) < fov)
 
     # 1. coarse lag on a 20 Hz grid
@@ -101,95 +102,106 @@ def estimate_alignment(
     k = int(np.argmax(xc))
     lag = (k - (n_s - 1)) * dt + tg[0] - span_s[0]  # t_ap ~= t_s + lag
 
-    # 2. fine fit: t_ap = c + (1 + d 1e-6)(t_s - t_ref), plus one constant angle
-    # offset per pass and axis (GPS offsets move whole passes; the clock shows in
-    # the turbulence wiggles both streams share)
+    # 2. fine fit: t_ap = c + (1 + d 1e-6)(t_s - t_ref). Per axis, a constant
+    # angle offset b (attitude bias) and one offset o_k per pass (the GPS error
+    # of that pass, prior sigma gps.offset_sigma_m / range) are profiled out in
+    # closed form, so the search is over (c, d) alone. With a loose prior (COTS
+    # GPS) o_k is free and a straight pass's along-track shift looks like an
+    # offset: the clock then shows only in the turbulence wiggles both streams
+    # share; with RTK the along-track motion itself times the passes.
     tv = ts[valid]
     mx, my = sensor.angle_x[valid], sensor.angle_y[valid]
-    sx = np.hypot(sensor.sigma_x[valid], np.radians(0.05))
-    sy = np.hypot(sensor.sigma_y[valid], np.radians(0.05))
+    wx = 1.0 / (sensor.sigma_x[valid] ** 2 + np.radians(0.05) ** 2)
+    wy = 1.0 / (sensor.sigma_y[valid] ** 2 + np.radians(0.05) ** 2)
     t_ref = float(np.mean(tv))
     pid = np.concatenate([[0], np.cumsum(np.diff(tv) > survey.max_gap_s)])
     k = int(pid[-1]) + 1
     cnt = np.bincount(pid, minlength=k).astype(float)
 
-    def pred(x: ArrayF) -> tuple[ArrayF, ArrayF]:
-        t_ap = x[0] + (1 + x[1] * 1e-6) * (tv - t_ref)
-        px = np.interp(t_ap, tg, gx, left=np.nan, right=np.nan)
-        py = np.interp(t_ap, tg, gy, left=np.nan, right=np.nan)
-        return px, py
+    def t_ap(c: float, d: float) -> ArrayF:
+        return c + (1 + d * 1e-6) * (tv - t_ref)
 
-    def demeaned_cost(c: float) -> float:
-        px, py = pred(np.array([c, 0.0]))
-        tot = 0.0
-        for m, p_, sg in ((mx, px, sx), (my, py, sy)):
-            r = np.nan_to_num((m - p_) / sg, nan=30.0)
-            r = r - (np.bincount(pid, r, minlength=k) / cnt)[pid]
-            tot += float(np.sum(np.minimum(r * r, 900.0)))
-        return tot
+    def profiled(c: float, d: float, per_pass: bool = False) -> ArrayF | float:
+        """Robust cost after the optimal b and o_k (per pass if per_pass)."""
+        ta = t_ap(c, d)
+        rk = np.interp(ta, tg, grng, left=np.nan, right=np.nan)
+        lam_k = (
+            np.nan_to_num(np.bincount(pid, np.nan_to_num(rk, nan=1e3), minlength=k) / cnt, nan=1e3)
+            / max(survey.gps_offset_sigma_m, 1e-4)
+        ) ** 2  # 1 / (prior sigma in rad)^2
+        tot = np.zeros(k)
+        for m, g, w in ((mx, gx, wx), (my, gy, wy)):
+            r = m - np.interp(ta, tg, g, left=np.nan, right=np.nan)
+            bad = ~np.isfinite(r)
+            r = np.where(bad, 0.0, r)
+            ww = np.where(bad, 0.0, w)
+            sk = np.bincount(pid, ww, minlength=k)
+            rk_ = np.bincount(pid, ww * r, minlength=k)
+            mk = rk_ / np.maximum(sk, 1e-30)
+            alpha = sk * lam_k / (sk + lam_k)
+            b = float(np.sum(alpha * mk) / max(np.sum(alpha), 1e-30))
+            o = (rk_ - b * sk) / (sk + lam_k)
+            e = (r - b - o[pid]) ** 2 * ww
+            e = np.minimum(e, 900.0) + bad * 900.0  # robust: a sample counts at most 30 sigma
+            tot += np.bincount(pid, e, minlength=k) + lam_k * o * o
+        return tot if per_pass else float(np.sum(tot))
 
     c0 = t_ref + lag
     for span, stepc in ((0.6, 0.01), (0.012, 0.0005)):
         grid = np.arange(c0 - span, c0 + span + stepc / 2, stepc)
-        c0 = float(grid[int(np.argmin([demeaned_cost(c) for c in grid]))])
+        c0 = float(grid[int(np.argmin([profiled(c, 0.0) for c in grid]))])
+    from scipy.optimize import minimize
 
-    def fun(x: ArrayF) -> ArrayF:
-        px, py = pred(x[:2])
-        ox, oy = x[2 : 2 + k], x[2 + k :]
-        r = np.concatenate([(mx - px - ox[pid]) / sx, (my - py - oy[pid]) / sy])
-        return np.nan_to_num(
-            r, nan=30.0
-        )  # unpredicted samples: a constant, large (soft-L1) residual
-
-    from scipy.sparse import lil_matrix
-
-    n = len(tv)
-    sp = lil_matrix((2 * n, 2 + 2 * k), dtype=int)
-    sp[:, 0:2] = 1
-    sp[np.arange(n), 2 + pid] = 1
-    sp[n + np.arange(n), 2 + k + pid] = 1
-    x0 = np.concatenate([[c0, 0.0], np.zeros(2 * k)])
-    px0, py0 = pred(x0[:2])
-    x0[2 : 2 + k] = np.bincount(pid, np.nan_to_num(mx - px0), minlength=k) / cnt
-    x0[2 + k :] = np.bincount(pid, np.nan_to_num(my - py0), minlength=k) / cnt
-    res = least_squares(
-        fun, x0, jac_sparsity=sp.tocsr(), method="trf", loss="soft_l1", f_scale=3.0,
-        x_scale=np.concatenate([[1e-3, 1.0], np.full(2 * k, 1e-3)]),
-        diff_step=np.concatenate([[1e-10, 1e-3], np.full(2 * k, 1e-4)]),
+    res = minimize(
+        lambda x: profiled(c0 + x[0] * 1e-3, x[1]), np.zeros(2), method="Nelder-Mead",
+        options={"xatol": 1e-3, "fatol": 1e-3, "initial_simplex": [[0, 0], [2.0, 0], [0, 20.0]]},
     )  # fmt: skip
-    px, py = pred(res.x[:2])
-    px, py = px + res.x[2 : 2 + k][pid], py + res.x[2 + k :][pid]
+    c, d = c0 + float(res.x[0]) * 1e-3, float(res.x[1])
+    ta = t_ap(c, d)
+    px = np.interp(ta, tg, gx, left=np.nan, right=np.nan)
+    py = np.interp(ta, tg, gy, left=np.nan, right=np.nan)
     ok = np.isfinite(px) & np.isfinite(py)
-    dx, dy = (mx - px)[ok], (my - py)[ok]
-    rms = (
-        float(np.degrees(np.sqrt(np.mean(np.concatenate([dx, dy]) ** 2))))
-        if ok.any()
-        else float("inf")
-    )
+    # quality: residual after per-pass means (what is left once GPS and bias go)
+    rr = []
+    for m, p_ in ((mx, px), (my, py)):
+        r = np.where(ok, m - p_, 0.0)
+        rr.append((r - (np.bincount(pid, r, minlength=k) / cnt)[pid])[ok])
+    rms = float(np.degrees(np.sqrt(np.mean(np.concatenate(rr) ** 2)))) if ok.any() else float("inf")
     if ok.sum() < max(survey.min_samples, 0.5 * len(tv)) or rms > 1.0:
         raise OrvsError(
             f"{sensor_name}: no time alignment with {log_name} fits (best: {int(ok.sum())} of {len(tv)} valid "
             f"measurements predicted, residual {rms:.2f} deg RMS): the sensor log does not overlap the flight"
         )
-    r = res.fun
-    dof = max(len(r) - len(res.x), 1)
-    chi2 = float(np.sum(r**2) / dof)
-    rr = np.concatenate([dx, dy])
-    rho = float(np.clip(np.corrcoef(rr[1:], rr[:-1])[0, 1], 0.0, 0.95)) if len(rr) > 10 else 0.0
-    J = res.jac
-    jtj = J.T @ J
-    jtj = jtj.toarray() if hasattr(jtj, "toarray") else np.asarray(jtj)
-    cov = np.linalg.pinv(jtj) * max(chi2, 1.0) * (1 + rho) / (1 - rho)
-    c, d = float(res.x[0]), float(res.x[1])
-    # offset at t_sensor = 0: c - (1 + d) t_ref; its variance from c and d
-    g = np.array([1.0, -t_ref * 1e-6])
-    var_off = float(g @ cov[:2, :2] @ g)
+    # Uncertainty from the passes themselves: each pass's own best time shift
+    # (the global clock held, a 1-D search), then a straight line through them.
+    # The residual errors are smooth (attitude wander, GPS), so the samples are
+    # far from independent; the scatter of the per-pass shifts is not fooled.
+    shifts = np.arange(-0.02, 0.02001, 0.0005)
+    cost = np.stack([profiled(c + sh, d, per_pass=True) for sh in shifts])
+    best = np.argmin(cost, axis=0)
+    inner = (best > 0) & (best < len(shifts) - 1) & (cnt >= survey.min_samples)
+    dk = shifts[best].astype(float)
+    b_ = np.clip(best, 1, len(shifts) - 2)
+    ar = np.arange(k)
+    c_m, c_0, c_p = cost[b_ - 1, ar], cost[b_, ar], cost[b_ + 1, ar]
+    den = c_m - 2 * c_0 + c_p
+    dk += np.where(den > 0, 0.5 * (c_m - c_p) / np.where(den > 0, den, 1.0), 0.0) * 0.0005
+    tk = np.bincount(pid, tv - t_ref, minlength=k) / cnt
+    sig_c = sig_d = float("nan")
+    if inner.sum() >= 3:
+        a_m = np.stack([np.ones(inner.sum()), tk[inner]], axis=-1)
+        coef, *_ = np.linalg.lstsq(a_m, dk[inner], rcond=None)
+        res_k = dk[inner] - a_m @ coef
+        s2 = float(np.sum(res_k**2) / max(inner.sum() - 2, 1))
+        cov = np.linalg.inv(a_m.T @ a_m) * s2
+        sig_c, sig_d = float(np.sqrt(cov[0, 0])), float(np.sqrt(cov[1, 1]) * 1e6)
+    var_off = sig_c**2 + (t_ref * sig_d * 1e-6) ** 2  # offset at t_sensor = 0
     return Alignment(
         method="estimated",
         offset_s=c - (1 + d * 1e-6) * t_ref,
         drift_ppm=d,
-        offset_sigma_s=float(np.sqrt(max(var_off, 0.0))),
-        drift_sigma_ppm=float(np.sqrt(max(cov[1, 1], 0.0))),
+        offset_sigma_s=float(np.sqrt(var_off)),
+        drift_sigma_ppm=sig_d,
         residual_rms_deg=rms,
         n_used=int(ok.sum()),
     )

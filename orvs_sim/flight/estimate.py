@@ -2,8 +2,11 @@
 
 Error model (Euler angles, rad, added to the truth's roll/pitch/yaw):
 constant bias + first-order Gauss-Markov drift (slow wander, time constant
-``drift_tau_s``) + white noise. The truth is the synthetic flight's
-(:mod:`orvs_sim.aircraft`).
+``drift_tau_s``) + fast noise. The noise is Gauss-Markov too (``noise_tau_s``,
+a fraction of a second): a filter's estimate is smooth between samples, and
+white noise at the log's sample instants would make interpolated attitudes
+look better between samples than at them (which biases a clock fit). The
+truth is the synthetic flight's (:mod:`orvs_sim.aircraft`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,10 @@ class AttitudeErrorModel:
     bias_roll_deg: float = 0.3
     bias_pitch_deg: float = -0.2
     bias_yaw_deg: float = 0.0
-    noise_deg: float = 0.03  # white, per axis (yaw 3x)
+    noise_deg: float = (
+        0.01  # fast Gauss-Markov, per axis (yaw 3x): gyro integration is precise short-term
+    )
+    noise_tau_s: float = 0.1
     drift_deg: float = 0.05  # Gauss-Markov 1-sigma, per axis (yaw 3x)
     drift_tau_s: float = 60.0
 
@@ -53,6 +59,6 @@ def attitude_estimate(
         err[:, k] = (
             bias[k]
             + gauss_markov(n, dt, np.radians(model.drift_deg) * scale[k], model.drift_tau_s, rng)
-            + rng.standard_normal(n) * np.radians(model.noise_deg) * scale[k]
+            + gauss_markov(n, dt, np.radians(model.noise_deg) * scale[k], model.noise_tau_s, rng)
         )
     return quat_from_euler(r + err[:, 0], p + err[:, 1], y + err[:, 2]), err

@@ -142,7 +142,7 @@ def core_sensor(
         ) -> npt.NDArray[np.uint16]:
             return model.sample(channels, t_ns, a_x, a_y, p)
 
-        t0_ns = round(t[i] * 1e9)
+        t0_ns = max(round(t[i] * 1e9) - centre_ns, 0)  # the window's centre at t[i]
         _frame, meas = core.acquire(sample_fn, t0_ns)
         return meas
 
@@ -151,6 +151,12 @@ def core_sensor(
             out[k][i] = float(getattr(meas, k))
         out["time"][i] = meas.t_us * 1e-6 + shift_s  # the core's window centre
 
+    # where a frame's measurement time (window centre) falls after its start:
+    # one dark frame on a scratch core, so the angles at t[i] are the angles
+    # the measurement stamped t[i] saw
+    probe = dsp.Core(dsp.CoreConfig.default())
+    _f, m0 = probe.acquire(lambda c, tn: np.full(len(c), 32768, np.uint16), 10**9)
+    centre_ns = int(m0.t_us * 1000 - 10**9) if m0 is not None else 0
     dark = None
     idx = range(n)
     if progress:

@@ -119,7 +119,7 @@ def test_separate_sensor_log_clock_is_recovered(rtk):
     assert abs(al.drift_ppm - 50.0) < max(
         8.0, 3 * al.drift_sigma_ppm
     )  # 420 s: the bench's 600 s gets 5 ppm
-    assert al.drift_sigma_ppm < 10.0
+    assert al.drift_sigma_ppm < 20.0
 
 
 def test_thesis_grade_gps_bound_contains_the_true_error(thesis):
@@ -152,7 +152,7 @@ def test_sensor_stream_outside_the_flight_and_beacon_never_in_view(rtk, tmp_path
             d / "flight.tlog", d / "sensor.tlog", sv, tmp_path / "o", progress=False, rrd=False
         )
     early = tmp_path / "early"
-    _sim(early, "--duration", "25", "--gps", "rtk", "--sensor", "analytic")  # before the first pass
+    _sim(early, "--duration", "8", "--gps", "rtk", "--sensor", "analytic")  # before the first pass
     with pytest.raises(
         OrvsError,
         match=r"flight\.tlog: none of \d+ ORVS measurements is valid: the beacon was never in view",

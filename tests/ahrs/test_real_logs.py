@@ -25,3 +25,15 @@ def test_px4_ulog_roll_pitch_agree_with_autopilot(logs_dir):
     rms = [float(np.sqrt(np.mean(x**2))) for x in e]
     assert rms[0] < 1.0 and rms[1] < 1.0, rms
     assert any("GPS velocity from" in n for n in res.notes)
+
+
+def test_magcal_on_a_real_arducopter_log(logs_dir):
+    # Fig. 7.2 / 7.3 on real flight data: each calibration flattens |h| further.
+    from orvs_validate.ahrs.magcal import calibrate_3, calibrate_12
+
+    log = read_log(logs_dir / "log171.bin", progress=False)
+    mag = next(iter(log.mag.values())).field[::5]
+    c3, c12 = calibrate_3(mag), calibrate_12(mag)
+    assert c3.magnitude_std_after < 0.8 * c3.magnitude_std_before
+    assert c12.magnitude_std_after < 0.6 * c3.magnitude_std_after
+    assert c12.converged

@@ -63,7 +63,7 @@ def run_bench(out: str | Path, hour_s: float = 3600.0) -> dict[str, Any]:
     # 1. RTK flight
     f1 = out / "rtk"
     m1 = _flight(
-        f1, duration_s=600.0, gps="rtk", seed=11, sensor_model="core", separate_sensor=True
+        f1, duration_s=900.0, gps="rtk", seed=11, sensor_model="core", separate_sensor=True
     )
     r1 = run_validation(
         f1 / "flight.tlog", None, f1 / "survey.toml", f1 / "report", progress=False, rrd=False

@@ -281,7 +281,7 @@ def text_summary(a: Analysis, paths: dict[str, Any]) -> str:
         lines.append(f"... {len(a.passes) - len(show)} more passes in summary.json")
     b = a.bound_deg
     lines += [
-        f"attitude error bound: {b['thesis']:.2f} deg (thesis: drift removed, fixed band), "
+        f"attitude error bound: {b['thesis']:.2f} deg (thesis method: per-pass drift removed, drift-rate band), "
         f"{b['estimated']:.2f} deg (fitted drift uncertainty), {b['raw']:.2f} deg (no drift estimate)",
         f"biases: roll {sm['roll_bias_deg']:+.3f} +/- {sm['roll_bias_sigma_deg']:.3f} deg, "
         f"pitch {sm['pitch_bias_deg']:+.3f} +/- {sm['pitch_bias_sigma_deg']:.3f} deg",

@@ -45,7 +45,8 @@ class Alignment:
 
 def _grid_prediction(
     att: AttitudeSeries, pos: PositionSeries, survey: Survey, rate_hz: float
-) -> tuple[ArrayF, ArrayF, ArrayF]:
+) -> tuple[ArrayF, ArrayF, ArrayF, ArrayF]:
+    """Predicted angles and range on a regular grid of autopilot time."""
     t0 = max(att.t[0], pos.t[0] - survey.gps_latency_s)
     t1 = min(att.t[-1], pos.t[-1] - survey.gps_latency_s)
     if t1 - t0 < 1.0:
@@ -149,7 +150,7 @@ def estimate_alignment(
     c0 = t_ref + lag
     for span, stepc in ((0.6, 0.01), (0.012, 0.0005)):
         grid = np.arange(c0 - span, c0 + span + stepc / 2, stepc)
-        c0 = float(grid[int(np.argmin([profiled(c, 0.0) for c in grid]))])
+        c0 = float(grid[int(np.argmin([float(profiled(c, 0.0)) for c in grid]))])
     from scipy.optimize import minimize
 
     res = minimize(

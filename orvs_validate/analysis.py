@@ -138,6 +138,10 @@ class Analysis:
         }
 
 
+def _vec3(v: ArrayF) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
 def _stats(d: ArrayF, s: ArrayF, g: ArrayF, expected: float) -> AxisStats:
     a = np.abs(d)
     return AxisStats(
@@ -274,9 +278,9 @@ def analyse(
                     md: (float(D(np.median(band[md][0][m]))), float(D(np.median(band[md][1][m]))))
                     for md in MODES
                 },
-                offset_thesis_m=tuple(float(v) for v in fit_t.offsets[p.index]),
-                offset_joint_m=tuple(float(v) for v in fit_j.offsets[p.index]),
-                offset_joint_sigma_m=tuple(float(v) for v in fit_j.offset_sigma[p.index]),
+                offset_thesis_m=_vec3(fit_t.offsets[p.index]),
+                offset_joint_m=_vec3(fit_j.offsets[p.index]),
+                offset_joint_sigma_m=_vec3(fit_j.offset_sigma[p.index]),
                 stats=stats,
                 bound_deg=bounds,
             )

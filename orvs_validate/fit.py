@@ -16,7 +16,9 @@ of the residuals within passes (attitude and GPS errors are not white).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -97,7 +99,7 @@ def _fit(
     no = 3 * n_pass if fit_offsets else 0
     sig_o = survey.gps_offset_sigma_m
 
-    def unpack(x: ArrayF) -> tuple[float, float, ArrayF]:
+    def unpack(x: ArrayF) -> tuple[float, float, float, ArrayF]:
         br, bp, by = (x[0], x[1], x[2]) if fit_bias else (0.0, 0.0, 0.0)
         o = x[nb:].reshape(n_pass, 3) if fit_offsets else np.zeros((n_pass, 3))
         return br, bp, by, o
@@ -241,7 +243,11 @@ class _Solution:
 
 
 def _gauss_newton(
-    fun: object, jac: object, x0: ArrayF, f_scale: float = 3.0, iters: int = 12
+    fun: Callable[[ArrayF], ArrayF],
+    jac: Callable[[ArrayF], Any],
+    x0: ArrayF,
+    f_scale: float = 3.0,
+    iters: int = 12,
 ) -> _Solution:
     """Damped Gauss-Newton with a soft-L1 loss by iterative reweighting, on the
     dense normal equations (few parameters, many residuals, a nearly linear

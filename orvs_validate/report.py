@@ -239,9 +239,9 @@ outer lines a further expected attitude accuracy (x-z: pitch {a.expected_deg[0]}
 the grid uses {min(a.expected_deg)} deg for both as Fig. 7.9 does).
 Bound per sample |d| + σ + G (d = e + n + g), maximum over the pass and the flight.</p>
 </body></html>"""
-    p = out / "report.html"
-    atomic_write(p, body)
-    return p
+    path = out / "report.html"
+    atomic_write(path, body)
+    return path
 
 
 def write_json(summary: dict[str, Any], out: Path) -> Path:

@@ -22,6 +22,7 @@ Times: seconds on the flight's clock (window centre). Angles rad, frame S.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -136,7 +137,7 @@ def core_sensor(
     out = {k: np.zeros(n) for k in FIELDS}
     out["time"] = t.copy()
 
-    def run(i: int, a_x: float, a_y: float, p: float) -> object:
+    def run(i: int, a_x: float, a_y: float, p: float) -> Any:
         def sample_fn(
             channels: npt.NDArray[np.uint8], t_ns: npt.NDArray[np.int64]
         ) -> npt.NDArray[np.uint16]:
@@ -146,7 +147,7 @@ def core_sensor(
         _frame, meas = core.acquire(sample_fn, t0_ns)
         return meas
 
-    def store(i: int, meas: object, shift_s: float = 0.0) -> None:
+    def store(i: int, meas: Any, shift_s: float = 0.0) -> None:
         for k in FIELDS:
             out[k][i] = float(getattr(meas, k))
         out["time"][i] = meas.t_us * 1e-6 + shift_s  # the core's window centre

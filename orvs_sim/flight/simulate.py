@@ -138,7 +138,7 @@ def simulate_flight(cfg: FlightConfig, out: str | Path, progress: bool = False) 
     t_gps = sens.gps_t + boot
     om = truth.omega_b
 
-    def att_msg(i: int) -> object:
+    def att_msg(i: int) -> Any:
         k = att_i[i]
         q = q_est[k]
         return mod.MAVLink_attitude_quaternion_message(
@@ -152,7 +152,7 @@ def simulate_flight(cfg: FlightConfig, out: str | Path, progress: bool = False) 
 
     mag_i = np.clip(np.searchsorted(sens.mag_t, sens.imu_t), 0, len(sens.mag_t) - 1)
 
-    def imu_msg(i: int) -> object:
+    def imu_msg(i: int) -> Any:
         a, g, m = sens.accel[i], sens.gyro[i], sens.mag[mag_i[i]]
         return mod.MAVLink_highres_imu_message(
             round(t_imu[i] * 1e6),
@@ -170,7 +170,7 @@ def simulate_flight(cfg: FlightConfig, out: str | Path, progress: bool = False) 
     vel = sens.gps_vel
     fix = 6 if cfg.gps == "rtk" else 3
 
-    def gps_msg(i: int) -> object:
+    def gps_msg(i: int) -> Any:
         vn, ve = float(vel[i, 0]), float(vel[i, 1])
         cog = (math.degrees(math.atan2(ve, vn)) + 360.0) % 360.0
         return mod.MAVLink_gps_raw_int_message(
@@ -178,7 +178,7 @@ def simulate_flight(cfg: FlightConfig, out: str | Path, progress: bool = False) 
             round(alt[i] * 1e3), 80, 120, round(math.hypot(vn, ve) * 100), round(cog * 100) % 36000, 14,
         )  # fmt: skip
 
-    def gpi_msg(i: int) -> object:
+    def gpi_msg(i: int) -> Any:
         return mod.MAVLink_global_position_int_message(
             round(t_gps[i] * 1e3), round(lat[i] * 1e7), round(lon[i] * 1e7),
             round(alt[i] * 1e3), round((alt[i] - cfg.h0_m) * 1e3),
@@ -187,7 +187,7 @@ def simulate_flight(cfg: FlightConfig, out: str | Path, progress: bool = False) 
 
     t_hb = np.arange(0.0, truth.t[-1], 1.0) + boot
 
-    def hb_msg(i: int) -> object:
+    def hb_msg(i: int) -> Any:
         return mod.MAVLink_heartbeat_message(1, 3, 209, 10, 4, 3)
 
     streams = [

@@ -14,6 +14,7 @@ import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -27,8 +28,8 @@ class Stream:
     """One message type at its times: ``make(i)`` returns the i-th message."""
 
     t_rx: ArrayF  # receive time, s on the recorder's clock
-    make: object  # callable(i) -> MAVLink message
-    encoder: object
+    make: Any  # callable(i) -> MAVLink message
+    encoder: Any
 
 
 def write_tlog(path: Path, streams: list[Stream], epoch_s: float = EPOCH_S) -> int:
@@ -56,7 +57,7 @@ def write_tlog(path: Path, streams: list[Stream], epoch_s: float = EPOCH_S) -> i
     return len(order)
 
 
-def encoders() -> tuple[object, object, object]:
+def encoders() -> tuple[Any, Any, Any]:
     """(dialect module, autopilot encoder, sensor encoder)."""
     from orvs import protocol
 
@@ -67,12 +68,12 @@ def encoders() -> tuple[object, object, object]:
 
 
 def sensor_streams(
-    mod: object, enc: object, t_rx: ArrayF, t_usec: npt.NDArray[np.int64], f: dict[str, ArrayF]
+    mod: Any, enc: Any, t_rx: ArrayF, t_usec: npt.NDArray[np.int64], f: dict[str, ArrayF]
 ) -> list[Stream]:
     """ORVS_MEASUREMENT at every sample and ORVS_STATUS at 1 Hz."""
     n = len(t_rx)
 
-    def meas(i: int) -> object:
+    def meas(i: int) -> Any:
         return mod.MAVLink_orvs_measurement_message(
             int(t_usec[i]),
             i,
@@ -99,7 +100,7 @@ def sensor_streams(
     ts = np.arange(np.ceil(t_rx[0]), t_rx[-1], 1.0) if n else np.zeros(0)
     j = np.clip(np.searchsorted(t_rx, ts), 0, max(n - 1, 0))
 
-    def status(i: int) -> object:
+    def status(i: int) -> Any:
         return mod.MAVLink_orvs_status_message(
             int(t_usec[j[i]]),
             0x000100,

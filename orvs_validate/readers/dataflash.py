@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import io
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,7 @@ EULER_TYPES = ("ATT", "AHR2", "EKF1")  # ATT: the attitude the vehicle flew on
 WANTED = (*QUAT_TYPES, *EULER_TYPES, "GPS", "POS", "IMU", "MAG")
 
 
-def _time_s(m: object, ty: str) -> float | None:
+def _time_s(m: Any, ty: str) -> float | None:
     if ty == "GPS" and hasattr(m, "T") and not hasattr(m, "TimeUS"):
         return float(m.T) * 1e-3  # old format: TimeMS is GPS week-ms
     tu = getattr(m, "TimeUS", None)

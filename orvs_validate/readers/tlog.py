@@ -40,7 +40,7 @@ IMU_TYPES = ("HIGHRES_IMU", "SCALED_IMU", "RAW_IMU", "SCALED_IMU2", "SCALED_IMU3
 SENSOR_TYPE = "ORVS_MEASUREMENT"
 
 
-def _row(m: object, ty: str) -> tuple[float, ...] | None:
+def _row(m: Any, ty: str) -> tuple[float, ...] | None:
     """(boot time s or nan, values...) for a wanted message; None to drop it."""
     if ty == "ATTITUDE_QUATERNION":
         return (m.time_boot_ms * 1e-3, m.q1, m.q2, m.q3, m.q4)
@@ -110,7 +110,7 @@ def _place(rx: np.ndarray, tb: np.ndarray, ap_offset: float | None) -> np.ndarra
 
 
 @contextlib.contextmanager
-def _indexed_with(mod: object) -> Iterator[None]:
+def _indexed_with(mod: Any) -> Iterator[None]:
     """pymavlink's mmap tlog reader indexes the file by message id at open, with
     mavutil's module-global dialect: point that at ours while opening, so the
     ORVS messages are in the index (restored afterwards)."""

@@ -231,6 +231,7 @@ class PairEst:
     saturated: bool
     phase_rad: float = 0.0  # lockin: sum's fundamental ~ cos(2 pi f (t - t_ref) + phase)
     t_ref_ns: int = 0  # lockin: that reference time [ns from frame t0]
+    noise_scale: float = 1.0  # noise_var / noise_scale: along a unit template (lockin)
 
 
 @dataclass
@@ -475,6 +476,7 @@ def _pair(e: Any) -> PairEst:
         saturated=bool(e.saturated),
         phase_rad=float(e.phase_rad),
         t_ref_ns=int(e.t_ref_ns),
+        noise_scale=float(e.noise_scale),
     )
 
 

@@ -125,6 +125,7 @@ typedef struct {
     uint8_t saturated;
     float phase_rad;
     uint32_t t_ref_ns;
+    float noise_scale;
     ...;
 } orvs_pair_est_t;
 

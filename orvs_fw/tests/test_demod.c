@@ -65,8 +65,9 @@ static void test_lockin_pure_sine_exact(void)
     orvs_demod_lockin(&f, 1, 2, 1013.0f, cfg.sat_low, cfg.sat_high, &e);
     CHECK_NEAR(e.amp[0], 2000.0, 1.0);  /* 16-bit rounding of the samples */
     CHECK_NEAR(e.amp[1], 1000.0, 1.0);
-    /* noise-free: the estimate is at the quantisation floor */
-    CHECK(e.noise_var < 0.05f);
+    /* noise-free: the estimate is of the 16-bit rounding alone (the fundamental's
+     * orthogonal component: one dof, so up to ~10x its mean of ~0.007) */
+    CHECK(e.noise_var < 0.1f);
     /* window: two whole periods centred in the frame */
     CHECK_NEAR(e.t_centre_ns, 0.5 * (f.s[0].t_ns + f.s[f.n - 1].t_ns), 25000.0);
 }

@@ -295,10 +295,13 @@ static void no_signal(int est)
     synth_scene_init(&sc, 0, 0, 3000, 1000);  /* X dark, Y lit */
     sc.noise = 20.0;
     orvs_measurement_t m;
-    /* noise alone exceeds SNR 3 only rarely (Rayleigh tail e^-4.5 ~ 1 %, more
-     * with the harmonic search) */
+    /* noise alone passes min_snr = 5 with p = e^-12.5 ~ 4e-6 per frame once the
+     * noise estimate has its dof, and the dof-aware threshold keeps the first
+     * frames (1 dof each) as strict: none of 3000 frames is valid (at min_snr
+     * 3 with the pooled noise one axis passed 2.6 % (lockin) / 6.9 % (rectified)) */
+    const int N = 3000;
     int flagged = 0;
-    for (int i = 0; i < 100; i++) {
+    for (int i = 0; i < N; i++) {
         rig_step(&r, &sc, NULL, &m);
         flagged += (m.status & ORVS_ST_NO_SIGNAL_X) != 0;
         CHECK(!(m.status & ORVS_ST_NO_SIGNAL_Y));
@@ -306,8 +309,8 @@ static void no_signal(int est)
         if (m.status & ORVS_ST_NO_SIGNAL_X)
             CHECK(m.sigma_x > m.sigma_y);
     }
-    fprintf(stderr, "  noise only, est %d: %d of 100 frames NO_SIGNAL\n", est, flagged);
-    CHECK(flagged >= 95);
+    fprintf(stderr, "  noise only, est %d: %d of %d frames NO_SIGNAL\n", est, flagged, N);
+    CHECK(flagged == N);
 }
 
 /* Bad buffers straight into the pipeline (not through a plan). */
@@ -453,8 +456,8 @@ static void test_frequency_tracking(void)
         synth_scene_t dark;
         synth_scene_init(&dark, 0, 0, 0, 0);
         dark.noise = 10.0;
-        /* (a noise-only frame passes SNR 3 on one axis now and then: the lock
-         * goes with the first frame where neither does) */
+        /* (the lock goes with the first frame where neither axis passes
+         * min_snr: a noise-only frame rarely does) */
         for (int i = 0; i < 10 && r.st.freq_locked; i++)
             rig_step(&r, &dark, NULL, &m);
         CHECK(!r.st.freq_locked);

@@ -4,7 +4,7 @@ The oracles are independent double-precision implementations of the documented
 algorithms (orvs_fw/core/src/demod.c): rectified = mean removal + mean absolute
 deviation; lockin = least-squares fit of offset + odd harmonics over the whole
 periods, template from the pair sum with harmonic shrinkage, projection, noise
-from the difference orthogonal to the sum.
+from the difference orthogonal to the sum, per harmonic.
 """
 
 from __future__ import annotations
@@ -82,7 +82,14 @@ def oracle_lockin(f, a, b, freq):
         tw[2 * h : 2 * h + 2] *= w
     k = np.hypot(tw[0], tw[1]) / (tw @ tw)
     amp = np.array([ca @ tw * k, cb @ tw * k])
-    noise = v * (tw[0] ** 2 + tw[1] ** 2) / (tw @ tw)
+    # per-harmonic noise of D orthogonal to T: E|q_h|^2 = 2 v_h - f_h sum_k f_k v_k
+    q = D - (D @ T) / (T @ T) * T
+    e = np.array([q[2 * h : 2 * h + 2] @ q[2 * h : 2 * h + 2] for h in range(nh)])
+    fh = np.array([T[2 * h : 2 * h + 2] @ T[2 * h : 2 * h + 2] for h in range(nh)]) / (T @ T)
+    vh = 0.5 * (e + fh * (fh @ e) / (2 - fh @ fh))
+    vh = np.maximum(vh, (2 / used[0] + 2 / used[1]) / 12)
+    share = np.array([tw[2 * h : 2 * h + 2] @ tw[2 * h : 2 * h + 2] for h in range(nh)]) / (tw @ tw)
+    noise = (vh @ share) * (tw[0] ** 2 + tw[1] ** 2) / (tw @ tw)
     return amp, noise, used
 
 
@@ -120,7 +127,9 @@ def test_lockin_matches_oracle(dsp, make_scene, plan, offset):
             e = dsp.lockin(f, a, b, freq, cfg)
             amp, noise, used = oracle_lockin(f, a, b, freq)
             np.testing.assert_allclose(e.amp, amp, rtol=1e-4)
-            assert e.noise_var == pytest.approx(noise, rel=2e-3)
+            # the fundamental's noise is a ~1e-4 residual of the coefficients
+            # (SNR ~ 2e4 here): float rounding leaves ~0.5 % in its square
+            assert e.noise_var == pytest.approx(noise, rel=1e-2)
             assert list(e.n) == used
             assert e.freq_hz == pytest.approx(freq)
 

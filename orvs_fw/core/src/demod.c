@@ -414,6 +414,7 @@ static float fit_pair(const orvs_frame_t *f, const pair_t *p, float freq, int nh
 static void est_clear(orvs_pair_est_t *out)
 {
     memset(out, 0, sizeof *out);
+    out->noise_scale = 1.0f;
 }
 
 void orvs_demod_rectified(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
@@ -472,19 +473,35 @@ static void lockin_core(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float
         dd += d[k] * d[k];
         dt += d[k] * T[k];
     }
-    /* Noise: d's component orthogonal to T, per dimension. Formed as a vector
-     * (not dd - dt^2/t2, which cancels catastrophically in float at high SNR). */
+    /* Noise: d's component orthogonal to T, q = d - alpha T, per harmonic. Formed
+     * as a vector (not dd - dt^2/t2, which cancels catastrophically in float at
+     * high SNR). Per harmonic because the noise is coloured: after stage 1's
+     * low-pass the 3rd and 5th harmonics carry less noise than the fundamental,
+     * and a pooled estimate understates the noise of the (mostly fundamental)
+     * amplitudes. With f_h = |T_h|^2/|T|^2 and n_d independent of T (sum and
+     * difference of two equal, independent noises), E|q_h|^2 = 2 v_h - f_h S,
+     * S = sum_k f_k v_k: solved in closed form for v_h. */
+    float eh[NH_MAX] = {0.0f, 0.0f, 0.0f}, fh[NH_MAX] = {0.0f, 0.0f, 0.0f};
+    float vh[NH_MAX];
     float perp = dd;
     int dof = nd;
-    if (t2 > 1e-20f && isfinite(t2)) {
-        float alpha = dt / t2;
+    int have_t = t2 > 1e-20f && isfinite(t2);
+    float alpha = have_t ? dt / t2 : 0.0f;
+    if (have_t) {
         perp = 0.0f;
-        for (int k = 1; k <= nd; k++) {
-            float q = d[k] - alpha * T[k];
-            perp += q * q;
-        }
         dof = nd - 1;
     }
+    for (int h = 0; h < nh; h++) {
+        int k = 1 + 2 * h;
+        float q0 = d[k] - alpha * T[k], q1 = d[k + 1] - alpha * T[k + 1];
+        eh[h] = q0 * q0 + q1 * q1;
+        if (have_t) {
+            fh[h] = (T[k] * T[k] + T[k + 1] * T[k + 1]) / t2;
+            perp += eh[h];
+        }
+    }
+    if (!have_t)
+        perp = dd;
     if (!(perp >= 0.0f))
         perp = 0.0f;
     float m0 = used[0] ? (float)used[0] : 1.0f, m1 = used[1] ? (float)used[1] : 1.0f;
@@ -493,6 +510,19 @@ static void lockin_core(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float
     float vq = (2.0f / m0 + 2.0f / m1) / 12.0f;
     if (!(v >= vq) || !isfinite(v))
         v = vq;
+    {
+        float sfe = 0.0f, sff = 0.0f;
+        for (int h = 0; h < nh; h++) {
+            sfe += fh[h] * eh[h];
+            sff += fh[h] * fh[h];
+        }
+        float S = sfe / (2.0f - sff);  /* sff <= 1 */
+        for (int h = 0; h < nh; h++) {
+            vh[h] = 0.5f * (eh[h] + fh[h] * S);
+            if (!(vh[h] >= vq) || !isfinite(vh[h]))
+                vh[h] = vq;
+        }
+    }
     /* Matched-filter template: the fundamental as measured, each higher harmonic
      * shrunk by its own SNR (weight 1 - K v/|T_h|^2, floored at 0), so a harmonic
      * lost in noise does not dilute the projection at low SNR. */
@@ -523,9 +553,31 @@ static void lockin_core(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float
     /* a cos(th) + b sin(th) = R cos(th + phase) with phase = atan2(-b, a) */
     out->phase_rad = (t2 > 1e-20f && isfinite(t2)) ? atan2f(-T[2], T[1]) : 0.0f;
     out->t_ref_ns = (uint32_t)p.t_ref;
-    *v_out = v;
-    /* var(p_a + p_b) along the unit template is v; scaled to fundamental units. */
-    out->noise_var = v * s2;
+    /* For the rectified estimator: the mean absolute deviation's derivative is
+     * the sign of the signal, a square wave whose power is 8/(pi h)^2 in odd
+     * harmonic h; the part above the highest fitted one gets its noise. */
+    {
+        float vr = 0.0f, wsum = 0.0f;
+        for (int h = 0; h < nh; h++) {
+            float w = 0.81057f / (float)(harm[h] * harm[h]);  /* 8/pi^2/h^2 */
+            vr += w * vh[h];
+            wsum += w;
+        }
+        vr += (1.0f - wsum) * vh[nh - 1];
+        *v_out = isfinite(vr) && vr > 0.0f ? vr : v;
+    }
+    /* var(p_a + p_b) along the unit template: each harmonic's noise by its share
+     * of the template; scaled to fundamental units. */
+    float vp = vh[0];
+    if (tw2 > 1e-20f && isfinite(tw2)) {
+        vp = 0.0f;
+        for (int h = 0; h < nh; h++) {
+            int k = 1 + 2 * h;
+            vp += vh[h] * (tw[k] * tw[k] + tw[k + 1] * tw[k + 1]) / tw2;
+        }
+    }
+    out->noise_var = vp * s2;
+    out->noise_scale = s2;
     out->n[0] = used[0];
     out->n[1] = used[1];
     uint16_t nu = (uint16_t)(used[0] + used[1]);
@@ -533,8 +585,10 @@ static void lockin_core(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float
     for (int c = 0; c < 2; c++)
         if (!isfinite(out->amp[c]))
             out->amp[c] = 0.0f;
-    if (!isfinite(out->noise_var))
+    if (!isfinite(out->noise_var) || !(out->noise_scale > 0.0f) || !isfinite(out->noise_scale)) {
         out->noise_var = vq;
+        out->noise_scale = 1.0f;
+    }
 }
 
 void orvs_demod_lockin(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, float freq_hz,
@@ -554,13 +608,18 @@ float orvs_demod_rectified_noise(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch
      * variance ~ sigma^2 / n (its derivative is the sign of the signal). */
     float m0 = lk.n[0] ? (float)lk.n[0] : 1.0f, m1 = lk.n[1] ? (float)lk.n[1] : 1.0f;
     float n0 = est->n[0] ? (float)est->n[0] : 1.0f, n1 = est->n[1] ? (float)est->n[1] : 1.0f;
-    float nv = v * (1.0f / n0 + 1.0f / n1) / (2.0f / m0 + 2.0f / m1);
+    float c = (1.0f / n0 + 1.0f / n1) / (2.0f / m0 + 2.0f / m1);
+    float nv = v * c;
     est->noise_var = isfinite(nv) ? nv : 0.0f;
+    est->noise_scale = 1.0f;
     est->freq_hz = freq_hz;
     float sum = lk.amp[0] + lk.amp[1];
     if (!(sum > 0.0f) || !(lk.noise_var > 0.0f) || !(est->noise_var > 0.0f))
         return 0.0f;
-    float det = sum * sqrtf(est->noise_var / lk.noise_var);  /* v cancels: no extra noise */
+    /* sum * sqrt(noise_var / lk.noise_var) with both from the same v, which
+     * cancels (the per-frame estimate has ~1 dof: it must not enter the
+     * detection); measure.c divides by the smoothed noise. */
+    float det = sum * sqrtf(c / lk.noise_scale);
     return isfinite(det) ? det : 0.0f;
 }
 

@@ -15,7 +15,10 @@
 #include "orvs/ratio.h"
 #include "orvs/stage.h"
 
-#define NOISE_ALPHA 0.125f   /* noise smoothing: ~15 frames, ~75 noise dof at 5 per frame */
+/* Noise smoothing: a running mean, then exponential over ~63 frames. The
+ * per-frame estimate of the (mostly fundamental) amplitude noise has ~1-2 dof,
+ * so this leaves ~9 % in the reported sigma. */
+#define NOISE_ALPHA 0.03125f
 #define FREQ_ALPHA 0.25f     /* frequency loop gain per frame once locked */
 #define SNR_MAX 1e9f
 
@@ -35,6 +38,7 @@ typedef struct {
     orvs_pair_est_t est;
     float amp[2];        /* stage-3-equivalent */
     float noise;         /* variance of amp[0] + amp[1], stage-3-equivalent */
+    float scale;         /* noise / scale: along a unit template (comparable across frames) */
     float det_amp;       /* rectified: lock-in amplitude in its noise units (detection) */
 } axis_t;
 
@@ -165,6 +169,34 @@ static void estimate(const orvs_config_t *cfg, const orvs_state_t *st, const orv
     a->amp[0] = a->est.amp[0] * g;
     a->amp[1] = a->est.amp[1] * g;
     a->noise = a->est.noise_var * g * g;
+    a->scale = (a->est.noise_scale > 0.0f && isfinite(a->est.noise_scale)) ? a->est.noise_scale
+                                                                           : 1.0f;
+}
+
+/* Detection threshold on the SNR for a noise estimate of nu dof. With the noise
+ * known, noise alone passes min_snr with probability p = exp(-min_snr^2 / 2)
+ * (the amplitude sum of noise is Rayleigh). With the noise estimated from nu
+ * dof, SNR^2/2 is F(2, nu) distributed, P(F > x) = (1 + 2x/nu)^(-nu/2); the
+ * threshold that keeps the same p is sqrt(nu (exp(min_snr^2 / nu) - 1)). That
+ * matters after a reset (power-up, stage change: ~1 dof per frame), where the
+ * plain threshold would pass noise alone 20 % of the time in the first frame.
+ * Capped at 10 x min_snr so a beacon at SNR > 50 is valid from its first frame;
+ * noise alone then still passes in ~2 % of resets (first frame; 1e-3 after). */
+#define NOISE_DOF_MAX 63.0f  /* (2 - a)/a: the smoothing's dof at 1 per frame */
+
+static float det_threshold(const orvs_config_t *cfg, uint16_t frames)
+{
+    float nu = (float)frames;
+    if (nu > NOISE_DOF_MAX)
+        nu = NOISE_DOF_MAX;
+    float cap = 10.0f * cfg->min_snr;
+    if (!(nu >= 1.0f))
+        return cap;
+    float q = cfg->min_snr * cfg->min_snr / nu;
+    if (q > 60.0f)
+        return cap;  /* expf would overflow; the cap is far below anyway */
+    float thr = sqrtf(nu * (expf(q) - 1.0f));
+    return (isfinite(thr) && thr < cap) ? thr : cap;
 }
 
 static float finite_or(float x, float dflt, uint32_t *status)
@@ -236,7 +268,7 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
         float snr0[2] = {0.0f, 0.0f};
         for (int i = 0; i < 2; i++) {
             float nref = (st->noise_stage[i] == ax[i].stage && st->noise_var[i] > 0.0f)
-                             ? st->noise_var[i] : ax[i].noise;
+                             ? st->noise_var[i] * ax[i].scale : ax[i].noise;
             if (ax[i].usable)
                 snr0[i] = snr_of(ax[i].amp[0], ax[i].amp[1], nref);
         }
@@ -250,20 +282,32 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
                 estimate(cfg, st, f, &ax[i]);
         }
     }
-    float snr_frame[2] = {0.0f, 0.0f};
+    /* Smoothed: the noise along a unit template. The lock-in's amplitudes are in
+     * fundamental units, and the template's fundamental share (scale) varies
+     * from frame to frame where noise decides the harmonics' weights; each
+     * frame's noise is the smoothed one in that frame's units (nsm). */
+    float snr_frame[2] = {0.0f, 0.0f}, nsm[2] = {0.0f, 0.0f};
     for (int i = 0; i < 2; i++) {
         if (!ax[i].usable)
             continue;
+        const float nu = ax[i].noise / ax[i].scale;
         if (st->noise_stage[i] != ax[i].stage || !(st->noise_var[i] > 0.0f) ||
             !isfinite(st->noise_var[i])) {
-            st->noise_var[i] = ax[i].noise;  /* first estimate, or a new stage's scale */
+            st->noise_var[i] = nu;  /* first estimate, or a new stage's scale */
             st->noise_stage[i] = ax[i].stage;
+            st->noise_n[i] = 1u;
         } else {
-            st->noise_var[i] += NOISE_ALPHA * (ax[i].noise - st->noise_var[i]);
+            float gain = 1.0f / (float)(st->noise_n[i] + 1u);
+            if (gain < NOISE_ALPHA)
+                gain = NOISE_ALPHA;
+            if (st->noise_n[i] < 0xFFFFu)
+                st->noise_n[i]++;  /* counts on: the threshold's dof (capped there) */
+            st->noise_var[i] += gain * (nu - st->noise_var[i]);
         }
         if (!isfinite(st->noise_var[i]))
             st->noise_var[i] = 0.0f;
-        snr_frame[i] = snr_of(ax[i].amp[0], ax[i].amp[1], st->noise_var[i]);
+        nsm[i] = st->noise_var[i] * ax[i].scale;
+        snr_frame[i] = snr_of(ax[i].amp[0], ax[i].amp[1], nsm[i]);
     }
     /* No signal on either axis: search the whole tolerance again next time. */
     if (cfg->estimator == (uint8_t)ORVS_EST_LOCKIN) {
@@ -306,8 +350,8 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
         st->acc_amp[2 * i] += ax[i].amp[0];
         st->acc_amp[2 * i + 1] += ax[i].amp[1];
         st->acc_w[i] += 1.0f;
-        st->acc_noise[i] += st->noise_var[i];
-        st->acc_det[i] += snr_of(ax[i].det_amp, 0.0f, st->noise_var[i]);
+        st->acc_noise[i] += nsm[i];
+        st->acc_det[i] += snr_of(ax[i].det_amp, 0.0f, nsm[i]);
         st->acc_stage[i] = ax[i].stage;
     }
     st->acc_dt_us += (float)(t_frame - st->acc_t_us);
@@ -349,11 +393,12 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
             amp[2 * i + c] = finite_or(amp[2 * i + c], 0.0f, &status);
         noise[i] = finite_or(noise[i], 0.0f, &status);
         snr[i] = snr_of(amp[2 * i], amp[2 * i + 1], noise[i]);
-        int weak = snr[i] < cfg->min_snr;
+        float thr = det_threshold(cfg, st->noise_n[i]);
+        int weak = snr[i] < thr;
         /* rectified: its amplitude of pure noise is the noise's deviation, so its
          * own SNR cannot say "no signal"; the lock-in's (of a w-frame mean) can */
         if (cfg->estimator == (uint8_t)ORVS_EST_RECTIFIED && w > 0.0f &&
-            st->acc_det[i] / sqrtf(w) < cfg->min_snr)
+            st->acc_det[i] / sqrtf(w) < thr)
             weak = 1;
         if (!orvs_ratio(amp[2 * i], amp[2 * i + 1], &xm[i]) || weak)
             status |= i ? ORVS_ST_NO_SIGNAL_Y : ORVS_ST_NO_SIGNAL_X;

@@ -19,6 +19,10 @@ typedef struct {
      * differences track the beacon frequency (measure.c). */
     float phase_rad;
     uint32_t t_ref_ns;
+    /* Added: noise_var / noise_scale is the noise along a unit template, which
+     * is comparable between frames; noise_scale = (|T'_1| / |T'|)^2 converts it
+     * to this frame's fundamental units (lock-in; 1 for rectified). */
+    float noise_scale;
 } orvs_pair_est_t;
 
 /* Thesis estimator: per channel, mean removal then the mean absolute deviation

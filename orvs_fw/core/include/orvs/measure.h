@@ -35,7 +35,8 @@ typedef struct {
 typedef struct {
     orvs_plan_state_t plan;
     float freq_hz;          /* tracked beacon frequency */
-    float noise_var[2];     /* smoothed noise variance per axis (counts^2) */
+    float noise_var[2];     /* smoothed noise variance per axis (counts^2), along a unit
+                               template (x the frame's noise_scale: of amp0 + amp1) */
     uint32_t frames;        /* frames processed */
     uint32_t out_seq;       /* next output sequence number */
     uint32_t bad_frames;    /* frames with BAD_INPUT or OVERRUN */
@@ -67,6 +68,7 @@ typedef struct {
     uint8_t pll_valid;
     uint8_t pll_n;          /* phase updates since acquisition (loop gain schedule) */
     uint32_t acc_samples;
+    uint16_t noise_n[2];    /* frames in the smoothed noise_var (gain schedule, threshold dof) */
 } orvs_state_t;
 
 void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st);

@@ -22,6 +22,7 @@ class EkfConfig:
     gyro_bias_walk: float = 2.0e-5
     accel_noise: float = 0.981
     accel_noise_nogps: float = 3.0
+    accel_unresolved: str = "auto"
     mag_noise: float = 0.1
     gps_vel_sigma_h: float = 0.05
     gps_vel_sigma_v: float = 0.10
@@ -100,6 +101,10 @@ def load_config(path: str | Path | None = None) -> AhrsConfig:
     if cfg.ekf.accel_model not in ACCEL_MODELS:
         raise OrvsError(
             f"{p}: [ekf].accel_model {cfg.ekf.accel_model!r}: expected one of {ACCEL_MODELS}"
+        )
+    if cfg.ekf.accel_unresolved not in ("auto", "off"):
+        raise OrvsError(
+            f"{p}: [ekf].accel_unresolved {cfg.ekf.accel_unresolved!r}: expected 'auto' or 'off'"
         )
     if cfg.ekf.mag_mode not in ("heading", "vector"):
         raise OrvsError(f"{p}: [ekf].mag_mode {cfg.ekf.mag_mode!r}: expected 'heading' or 'vector'")

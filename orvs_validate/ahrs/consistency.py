@@ -41,7 +41,7 @@ class ConsistencyStats:
     correlation_samples: float  # integrated autocorrelation time of the innovations
     nis_window_bounds: tuple[float, float]  # 95 % bounds of a window's mean NIS
     nis_window_fraction_in_bounds: float
-    nis_in_bounds: bool  # >= 90 % of windows inside their 95 % bounds
+    nis_in_bounds: bool  # windows inside their 95 % bounds not significantly fewer than 95 % (1 % binomial test)
     whiteness_lags: int
     whiteness_fraction: float  # autocorrelation lags inside +/-1.96/sqrt(n) (0.95 if white)
     white: bool
@@ -49,6 +49,13 @@ class ConsistencyStats:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def _binomial_ok(k: int, n: int, p: float = 0.95, alpha: float = 0.01) -> bool:
+    """True unless k of n windows in bounds is significantly fewer than p n."""
+    from scipy.stats import binom
+
+    return n > 0 and float(binom.cdf(k, n, p)) > alpha
 
 
 def autocorrelation(z: ArrayF, lags: int) -> ArrayF:
@@ -149,7 +156,7 @@ def consistency(
         correlation_samples=tau,
         nis_window_bounds=(wlo, whi),
         nis_window_fraction_in_bounds=wfrac,
-        nis_in_bounds=wfrac >= 0.9,
+        nis_in_bounds=_binomial_ok(round(wfrac * len(wm)), len(wm)),
         whiteness_lags=lags_,
         whiteness_fraction=wf,
         white=wf >= 0.9,

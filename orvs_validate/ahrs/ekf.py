@@ -174,6 +174,28 @@ def _intervals(t: ArrayF, mask: npt.NDArray[np.bool_]) -> list[tuple[float, floa
     return [(float(t[a]), float(t[b]), int(b - a + 1)) for a, b in zip(starts, ends, strict=True)]
 
 
+def unresolved_accel_var(t: ArrayF, accel: ArrayF, cutoff_hz: float = 1.5) -> ArrayF | None:
+    """Variance (m/s^2)^2 per body axis of the acceleration that time-differenced
+    5 Hz GPS velocity cannot resolve: the accelerometer's content above ``cutoff_hz``
+    minus its white-noise floor (median PSD in 40 - 90 % of Nyquist). 1.5 Hz is about
+    where two-sample differencing at 5 Hz plus linear interpolation stops following
+    the motion. Estimated from the accelerometer alone, never from truth or
+    innovations; one value per flight. None if the IMU rate is too low to see a floor."""
+    from scipy import signal
+
+    if len(t) < 256:
+        return None
+    fs = 1.0 / float(np.median(np.diff(t)))
+    if fs < 40.0:
+        return None
+    f, p = signal.welch(accel, fs=fs, nperseg=min(1024, len(t)), axis=0)
+    band = (f > 0.4 * fs / 2) & (f < 0.9 * fs / 2)
+    floor = np.median(p[band], axis=0) * fs / 2
+    b, a = signal.butter(2, cutoff_hz, fs=fs)
+    hp = accel - signal.filtfilt(b, a, accel, axis=0)
+    return np.maximum(hp.var(axis=0) - floor, 0.0)
+
+
 def initial_attitude(accel: ArrayF, mag: ArrayF | None, field_ned: ArrayF | None) -> ArrayF:
     """Roll/pitch from the mean specific force (assumed unaccelerated), yaw from the
     tilt-compensated magnetometer against the field's declination (0 without mag)."""
@@ -425,6 +447,19 @@ def run_ekf(
     gate_m = float(chi2.ppf(e.gate_prob, mag_dof))
     gate_b = float(chi2.ppf(cfg.beacon.gate_prob, 2))
     ra = np.full(3, e.accel_noise**2) + a_var
+    if accel_model == "gps_differenced" and e.accel_unresolved == "auto":
+        good = ~clipped
+        extra = unresolved_accel_var(t[good], accel[good])
+        if extra is None:
+            notes.append(
+                "unresolved-acceleration term not estimated (IMU below 40 Hz or too short)"
+            )
+        else:
+            ra = ra + extra
+            notes.append(
+                "unresolved gust acceleration added to the accelerometer noise (1-sigma per axis, m/s^2): "
+                + ", ".join(f"{math.sqrt(v):.2f}" for v in extra)
+            )
     rm = np.full(3, e.mag_noise**2)
     h_hor = 1.0 if field_ned is None else max(math.hypot(field_ned[0], field_ned[1]), 1e-6)
     r_head = np.array([(e.mag_noise / h_hor) ** 2])

@@ -38,6 +38,7 @@ class Alignment:
     drift_sigma_ppm: float = 0.0
     residual_rms_deg: float = float("nan")
     n_used: int = 0
+    wiggle_correlation: float = float("nan")
 
     def to_autopilot(self, t_sensor: ArrayF) -> ArrayF:
         return self.offset_s + (1.0 + self.drift_ppm * 1e-6) * np.asarray(t_sensor, float)
@@ -60,6 +61,28 @@ def _grid_prediction(
     ay[~tr.ok] = np.nan
     rng[~tr.ok] = np.nan
     return tg, ax, ay, rng
+
+
+def _wiggle_correlation(
+    t: ArrayF, pid: npt.NDArray[np.int64], k: int, *pairs: tuple[ArrayF, ArrayF]
+) -> float:
+    """Correlation of measured and predicted angles after removing each pass's
+    least-squares straight line in time (both axes pooled)."""
+    a_all, b_all = [], []
+    for j in range(k):
+        m = pid == j
+        if m.sum() < 5:
+            continue
+        basis = np.stack([np.ones(m.sum()), t[m] - t[m].mean()], axis=-1)
+        for meas, pred in pairs:
+            for v, out in ((meas[m], a_all), (pred[m], b_all)):
+                coef, *_ = np.linalg.lstsq(basis, v, rcond=None)
+                out.append(v - basis @ coef)
+    if not a_all:
+        return 0.0
+    a, b = np.concatenate(a_all), np.concatenate(b_all)
+    den = float(np.sqrt(np.sum(a * a) * np.sum(b * b)))
+    return float(np.sum(a * b) / den) if den > 0 else 0.0
 
 
 def estimate_alignment(
@@ -168,10 +191,15 @@ def estimate_alignment(
         r = np.where(ok, m - p_, 0.0)
         rr.append((r - (np.bincount(pid, r, minlength=k) / cnt)[pid])[ok])
     rms = float(np.degrees(np.sqrt(np.mean(np.concatenate(rr) ** 2)))) if ok.any() else float("inf")
-    if ok.sum() < max(survey.min_samples, 0.5 * len(tv)) or rms > 1.0:
+    # every straight pass sweeps the view alike, so a wrong flight can fit the
+    # sweep: the match must also explain the wiggles (measured and predicted
+    # angles with each pass's straight line removed must agree)
+    wig = _wiggle_correlation(tv[ok], pid[ok], k, (mx[ok], px[ok]), (my[ok], py[ok]))
+    if ok.sum() < max(survey.min_samples, 0.5 * len(tv)) or rms > 1.0 or wig < 0.5:
         raise OrvsError(
             f"{sensor_name}: no time alignment with {log_name} fits (best: {int(ok.sum())} of {len(tv)} valid "
-            f"measurements predicted, residual {rms:.2f} deg RMS): the sensor log does not overlap the flight"
+            f"measurements predicted, residual {rms:.2f} deg RMS, wiggle correlation {wig:.2f}): "
+            "the sensor log does not overlap the flight"
         )
     # Uncertainty from the passes themselves: each pass's own best time shift
     # (the global clock held, a 1-D search), then a straight line through them.
@@ -205,4 +233,5 @@ def estimate_alignment(
         drift_sigma_ppm=sig_d,
         residual_rms_deg=rms,
         n_used=int(ok.sum()),
+        wiggle_correlation=wig,
     )

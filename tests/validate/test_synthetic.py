@@ -139,6 +139,26 @@ def test_thesis_grade_gps_bound_contains_the_true_error(thesis):
     assert abs(s["roll_bias_deg"] - 0.3) < 3 * s["roll_bias_sigma_deg"] + 0.05
 
 
+def test_sensor_log_of_another_flight_is_refused(rtk, thesis, tmp_path):
+    """Every straight pass sweeps the view alike; the wiggles tell flights apart."""
+    from orvs_validate.run import run_validation
+
+    d, _ = rtk
+    other, _ = thesis
+    with pytest.raises(
+        OrvsError,
+        match=r"sensor\.tlog: no time alignment .* wiggle correlation .* does not overlap",
+    ):
+        run_validation(
+            other / "flight.tlog",
+            d / "sensor.tlog",
+            other / "survey.toml",
+            tmp_path / "o",
+            progress=False,
+            rrd=False,
+        )
+
+
 def test_sensor_stream_outside_the_flight_and_beacon_never_in_view(rtk, tmp_path):
     from orvs_validate.run import run_validation
 

@@ -33,8 +33,42 @@ KEYS: list[tuple[str, str, str]] = [
     ("ORVS_BOARD_SIM_PERIODS", "firmware.simultaneous_periods", "f"),
     ("ORVS_BOARD_FREQ_TOL", "firmware.freq_tol", "f"),
     ("ORVS_BOARD_MIN_SNR", "firmware.min_snr", "f"),
-    ("ORVS_BOARD_STAGE_GAIN_RATIO", "firmware.stage_gain_ratio", "f"),
+    ("ORVS_BOARD_STAGE3_GAIN", "stage3.gain", "f"),
+    ("ORVS_BOARD_STAGE3_HIGHPASS_HZ", "stage3.highpass_hz", "f"),
 ]
+
+# Derived: stage 3's gain at the beacon frequency (inverting, R_in + C_in in series:
+# a single-pole high-pass), i.e. stage-3 / stage-2 amplitude at the ADC. 45 V/V with
+# the 225 Hz corner is 43.90 at 1 kHz (the board file's old hand-typed 45 was 2.5 %
+# off). firmware.stage_gain_ratio, if still present (the link budget's loader
+# reads it), must agree.
+RATIO_KEY = "firmware.stage_gain_ratio"
+RATIO_REL_TOL = 1e-3
+
+
+def stage_gain_ratio(doc: dict, src: str) -> float:
+    vals = {}
+    for key in ("stage3.gain", "stage3.highpass_hz", "beacon_modulation.frequency_hz"):
+        v = lookup(doc, key, src)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not float(v) > 0.0:
+            fail(f"{src}: key {key}: expected a positive number, got {v!r}")
+        vals[key] = float(v)
+    g = vals["stage3.gain"] / math.sqrt(
+        1.0 + (vals["stage3.highpass_hz"] / vals["beacon_modulation.frequency_hz"]) ** 2
+    )
+    fw = doc.get("firmware")
+    if isinstance(fw, dict) and "stage_gain_ratio" in fw:
+        v = fw["stage_gain_ratio"]
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, int | float)
+            or not (abs(float(v) - g) <= RATIO_REL_TOL * g)
+        ):
+            fail(
+                f"{src}: key {RATIO_KEY} = {v!r} disagrees with [stage3] at the beacon "
+                f"frequency ({g:.4g}); it is derived: set it to {g:.4g} or remove it"
+            )
+    return g
 
 
 def fail(msg: str) -> None:
@@ -75,6 +109,11 @@ def render(doc: dict, src: str) -> str:
             if "e" not in text and "." not in text:
                 text = text[:-1] + ".0f"
         lines.append(f"#define {macro} {text}  /* {key} */")
+    g = stage_gain_ratio(doc, src)
+    lines.append(
+        f"#define ORVS_BOARD_STAGE_GAIN_RATIO {g:.9g}f"
+        "  /* stage3.gain / sqrt(1 + (stage3.highpass_hz / beacon Hz)^2) */"
+    )
     lines += ["", "#endif", ""]
     return "\n".join(lines)
 

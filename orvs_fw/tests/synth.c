@@ -5,6 +5,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "orvs/config.h"
+
 void synth_scene_init(synth_scene_t *sc, double a_x1, double a_x2, double a_y1, double a_y2)
 {
     memset(sc, 0, sizeof *sc);
@@ -14,11 +16,14 @@ void synth_scene_init(synth_scene_t *sc, double a_x1, double a_x2, double a_y1, 
     sc->amp[2] = a_x2;
     sc->amp[3] = a_y1;
     sc->amp[4] = a_y2;
-    /* stage 2 sees 1/45 of stage 3 */
-    sc->amp[5] = a_x1 / 45.0;
-    sc->amp[6] = a_x2 / 45.0;
-    sc->amp[7] = a_y1 / 45.0;
-    sc->amp[8] = a_y2 / 45.0;
+    /* stage 2 sees 1/stage_gain_ratio of stage 3 (the board's, 43.9 at 1 kHz) */
+    orvs_config_t cfg;
+    orvs_config_default(&cfg);
+    const double g = (double)cfg.stage_gain_ratio;
+    sc->amp[5] = a_x1 / g;
+    sc->amp[6] = a_x2 / g;
+    sc->amp[7] = a_y1 / g;
+    sc->amp[8] = a_y2 / g;
     sc->freq_hz = 1000.0;
     sc->phase_rad = 0.3;
     sc->harmonics = 1;

@@ -28,11 +28,16 @@ def scene(
     noise: float = 0.0,
     harmonics: bool = True,
     seed: int = 1,
-    stage_ratio: float = 45.0,
+    stage_ratio: float | None = None,
 ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """sample_fn for Core.acquire: channel c sees a band-passed square wave with
-    fundamental amplitude amp [counts] around mid-scale (stage 2 = stage 3 / 45),
+    fundamental amplitude amp [counts] around mid-scale (stage 2 = stage 3 /
+    stage_ratio, default the board's stage_gain_ratio),
     odd harmonics 2/(1+n^2) with a lag, Gaussian noise, 16-bit clipping."""
+    if stage_ratio is None:
+        from orvs import dsp
+
+        stage_ratio = dsp.CoreConfig.default().stage_gain_ratio
     a = np.zeros(9)
     a[1:5] = amps
     a[5:9] = np.asarray(amps) / stage_ratio

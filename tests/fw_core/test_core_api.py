@@ -42,7 +42,10 @@ def test_default_config_is_the_board_file(dsp):
     assert c.focal_length_m == f32(number(doc, "optics.focal_length_m"))
     assert c.detector_half_m == f32(number(doc, "detector.width_m") / 2)
     assert c.freq_tol == f32(number(doc, "firmware.freq_tol"))
-    assert c.stage_gain_ratio == f32(number(doc, "firmware.stage_gain_ratio"))
+    # derived from stage 3 at the beacon frequency (single-pole high-pass): 43.90
+    g3, fc = number(doc, "stage3.gain"), number(doc, "stage3.highpass_hz")
+    assert c.stage_gain_ratio == f32(g3 / math.hypot(1.0, fc / c.beacon_hz))
+    assert c.stage_gain_ratio == pytest.approx(43.90, abs=0.01)
     assert c.thesis_window_s == f32(number(doc, "firmware.thesis_window_s"))
     assert c.estimator == dsp.Estimator.LOCKIN and c.plan == dsp.Plan.SIMULTANEOUS
     # Xm = 1 is the edge of the +/-15 deg design FOV

@@ -78,3 +78,55 @@ def test_ulog_px4(logs_dir):
     assert 190 < _rate(log.imu["sensor_combined"].t) < 210
     assert 0.1 < np.median(np.linalg.norm(log.mag["vehicle_magnetometer"].field, axis=1)) < 1.0
     assert "vehicle_gps_position" in log.gps_vel
+
+
+def _dataflash_new_format(path) -> None:
+    """A small new-format (TimeUS) DataFlash log, packed by hand here as test
+    data (no real one with XKQ is at hand): FMT records, then XKQ for two EKF
+    cores, ATT, IMU and GPS."""
+    import struct
+
+    def fmt(typ: int, name: str, f: str, cols: str) -> bytes:
+        size = {"Q": 8, "B": 1, "L": 4, "f": 4}
+        n = 3 + sum(size[c] for c in f)
+        return b"\xa3\x95\x80" + struct.pack(
+            "<BB4s16s64s", typ, n, name.encode(), f.encode(), cols.encode()
+        )
+
+    def rec(typ: int, f: str, *v: float) -> bytes:
+        return b"\xa3\x95" + bytes([typ]) + struct.pack("<" + f.replace("L", "i"), *v)
+
+    out = bytearray()
+    out += fmt(0x81, "XKQ", "QBffff", "TimeUS,C,Q1,Q2,Q3,Q4")
+    out += fmt(0x82, "GPS", "QBBLLffff", "TimeUS,I,Status,Lat,Lng,Alt,Spd,GCrs,VZ")
+    out += fmt(0x83, "IMU", "QBffffff", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ")
+    out += fmt(0x84, "ATT", "Qfff", "TimeUS,Roll,Pitch,Yaw")
+    c, s_ = np.cos(np.radians(5) / 2), np.sin(np.radians(5) / 2)  # 5 deg roll
+    for k in range(1000):
+        t = 10_000_000 + k * 10_000  # 100 Hz from 10 s
+        out += rec(0x81, "QBffff", t, 0, c, s_, 0.0, 0.0)
+        out += rec(0x81, "QBffff", t, 1, 0.0, 1.0, 0.0, 0.0)  # core 1: ignored
+        out += rec(0x84, "Qfff", t, 5.0, 0.0, 0.0)
+        out += rec(0x83, "QBffffff", t, 0, 0.0, 0.0, 0.0, 0.0, 0.0, -9.8)
+        if k % 20 == 0:
+            out += rec(
+                0x82, "QBBLLffff", t, 0, 3, 400_000_000, -1_050_000_000, 1600.0, 12.0, 90.0, 0.0
+            )
+    path.write_bytes(bytes(out))
+
+
+def test_dataflash_new_format_timeus_and_xkq(tmp_path):
+    p = tmp_path / "new.bin"
+    _dataflash_new_format(p)
+    log = read_log(p, progress=False)
+    assert list(log.attitude)[:2] == ["XKQ", "ATT"]  # the EKF quaternion preferred
+    q = log.attitude["XKQ"]
+    assert q.t[0] == pytest.approx(10.0) and _rate(q.t) == pytest.approx(100.0)
+    r = euler_from_quat(q.q)[0]
+    assert np.allclose(np.degrees(r), 5.0, atol=1e-4)  # core 0 only
+    assert np.allclose(log.attitude["ATT"].q, q.q, atol=1e-6)
+    gps = log.position["GPS"]
+    assert gps.t[0] == pytest.approx(10.0) and gps.lat[0] == pytest.approx(40.0)
+    assert log.gps_vel["GPS"].vel_ned[0] == pytest.approx(
+        [0.0, 12.0, 0.0], abs=1e-6
+    )  # course 90 deg

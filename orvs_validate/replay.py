@@ -7,8 +7,9 @@ Entities (NED metres about the beacon, shown with z down as NED is):
 - ``world/rays/measured`` and ``world/rays/predicted``: per measurement (on
   the ``time`` timeline), arrows from the aperture along the measured and the
   predicted beacon direction, out to the predicted range;
-- ``angles/{x,y}/{measured,predicted,band_lo,band_hi}``: the angle time series
-  (deg) with the sensor band, as scalars on the ``time`` timeline.
+- ``angles/{x,y}/{measured,predicted,sensor_band_*,gps_band_*}``: the angle
+  time series (deg) with the sensor 1-sigma band around the measurement and
+  the GPS band around the prediction, as scalars on the ``time`` timeline.
 """
 
 from __future__ import annotations
@@ -60,12 +61,15 @@ def write_rrd(a: Analysis, survey: Survey, path: Path, mode: str = "thesis") -> 
     )
     t_all = rr.TimeColumn("time", duration=s.t)
     d = np.degrees
-    for axis, m, sg, p in (("x", s.mx, s.sx, px), ("y", s.my, s.sy, py)):
+    gx, gy = s.band[mode]
+    for axis, m, sg, p, g in (("x", s.mx, s.sx, px, gx), ("y", s.my, s.sy, py, gy)):
         for name, v in (
             ("measured", m),
             ("predicted", p),
-            ("band_lo", m - sg),
-            ("band_hi", m + sg),
+            ("sensor_band_lo", m - sg),
+            ("sensor_band_hi", m + sg),
+            ("gps_band_lo", p - g),
+            ("gps_band_hi", p + g),
         ):
             rec.send_columns(
                 f"angles/{axis}/{name}", indexes=[t_all], columns=rr.Scalars.columns(scalars=d(v))

@@ -18,7 +18,9 @@ Three ways to handle the GPS, all reported (G through the pass geometry,
   attitude error from d, so this bound leans on the band covering it, as the
   thesis's does;
 - ``estimated``: offsets fitted jointly with roll/pitch biases, G = 2-sigma of
-  the fitted offsets.
+  the fitted offsets;
+- ``raw_fixed_band``: GPS as logged with only the thesis's drift-rate band
+  (no absolute term): for comparison, not a valid bound once the GPS has drifted.
 What the per-pass drift estimate buys over the fixed band alone: raw - thesis.
 """
 
@@ -39,7 +41,7 @@ from orvs_validate.predict import make_track, position_jacobian, predict_angles
 from orvs_validate.survey import Survey
 
 ArrayF = npt.NDArray[np.float64]
-MODES = ("raw", "thesis", "estimated")
+MODES = ("raw", "raw_fixed_band", "thesis", "estimated")
 D = np.degrees
 
 
@@ -120,6 +122,9 @@ class Analysis:
             "bound_deg": self.bound_deg,
             # what removing the per-pass most-likely drift gains over the fixed band alone
             "bound_tightening_deg": self.bound_deg["raw"] - self.bound_deg["thesis"],
+            # the same against the raw GPS with only the thesis's drift-rate band
+            "bound_tightening_vs_fixed_band_deg": self.bound_deg["raw_fixed_band"]
+            - self.bound_deg["thesis"],
             "roll_bias_deg": D(fj.roll_bias),
             "roll_bias_sigma_deg": D(fj.roll_bias_sigma),
             "pitch_bias_deg": D(fj.pitch_bias),
@@ -235,9 +240,15 @@ def analyse(
     g_est = 2.0 * np.sqrt(np.einsum("nak,nk->na", jac**2, osig**2))
     lb = link_budget_sigma(survey, rng)
 
-    pred = {"raw": (px0, py0), "thesis": (pxt, pyt), "estimated": (pxj, pyj)}
+    pred = {
+        "raw": (px0, py0),
+        "raw_fixed_band": (px0, py0),
+        "thesis": (pxt, pyt),
+        "estimated": (pxj, pyj),
+    }
     band = {
         "raw": (g_raw[:, 0], g_raw[:, 1]),
+        "raw_fixed_band": (g_drift[:, 0], g_drift[:, 1]),
         "thesis": (g_thesis[:, 0], g_thesis[:, 1]),
         "estimated": (g_est[:, 0], g_est[:, 1]),
     }

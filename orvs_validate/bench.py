@@ -124,6 +124,7 @@ def run_bench(out: str | Path, hour_s: float = 3600.0) -> dict[str, Any]:
     res["thesis_roll_bias_deg"] = [s2["roll_bias_deg"], s2["roll_bias_sigma_deg"]]
     res["thesis_pitch_bias_deg"] = [s2["pitch_bias_deg"], s2["pitch_bias_sigma_deg"]]
     res["drift_estimate_tightening_deg"] = s2["bound_tightening_deg"]
+    res["drift_estimate_tightening_vs_fixed_band_deg"] = s2["bound_tightening_vs_fixed_band_deg"]
     res["bound_contains_truth"] = bool(
         a1.bound_deg["thesis"] >= true1 and a2.bound_deg["thesis"] >= true2
     )

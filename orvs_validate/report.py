@@ -268,7 +268,7 @@ def text_summary(a: Analysis, paths: dict[str, Any]) -> str:
         f"time alignment: {al.method}  offset {al.offset_s:.4f} s +/- {al.offset_sigma_s * 1e3:.2f} ms  "
         f"drift {al.drift_ppm:.2f} +/- {al.drift_sigma_ppm:.2f} ppm",
         f"measurements: {a.n_valid} valid of {a.n_measurements}, {len(a.passes)} passes",
-        "pass   t0[s]  dur[s]    n  range[m]  RMS dx  RMS dy  bound raw/thesis/est [deg]",
+        "pass   t0[s]  dur[s]    n  range[m]  RMS dx  RMS dy  bound raw/raw-fixed-band/thesis/est [deg]",
     ]
     show = a.passes if len(a.passes) <= 12 else a.passes[:12]
     for p in show:

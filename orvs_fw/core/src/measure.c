@@ -19,7 +19,7 @@
  * per-frame estimate of the (mostly fundamental) amplitude noise has ~1-2 dof,
  * so this leaves ~9 % in the reported sigma. */
 #define NOISE_ALPHA 0.03125f
-#define FREQ_ALPHA 0.25f     /* frequency loop gain per frame once locked */
+#define FREQ_ALPHA 0.125f    /* frequency loop gain per frame once locked (phase errors from aliased harmonics: ~0.1 Hz per update) */
 #define SNR_MAX 1e9f
 
 void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st)
@@ -89,6 +89,18 @@ static void choose_stage(const orvs_config_t *cfg, orvs_state_t *st, const orvs_
  * starts at 1 and falls to FREQ_ALPHA (a running mean, then an exponential one). */
 #define PLL_MAX_GAP_NS 25000000u
 #define TWO_PI_F 6.28318531f
+/* Once locked, a phase advance implying a frequency further from the tracked one
+ * than the gate is a beacon phase jump (or a bad reference), not a frequency
+ * change: the reference is renewed and the frequency kept (a jump of 0.5 rad
+ * otherwise pulled it 9 Hz off and Xm by 7e-4). The gate: PLL_GATE_SIGMAS x the
+ * measurement's own noise (phase noise ~ 1/SNR per frame), at least
+ * PLL_GATE_MIN_HZ. A frequency step instead shows the same new frequency in two
+ * gated updates in a row: taken, the gain schedule restarted. PLL_MAX_MISSES
+ * disagreeing ones in a row: search again. The first update after an
+ * acquisition takes anything within the tolerance (its residual is ~1.5 Hz). */
+#define PLL_GATE_MIN_HZ 0.5f
+#define PLL_GATE_SIGMAS 5.0f
+#define PLL_MAX_MISSES 3u
 
 static void acquire_freq(const orvs_config_t *cfg, orvs_state_t *st, const orvs_frame_t *f,
                          const axis_t ax[2], const float snr[2])
@@ -129,12 +141,44 @@ static void pll_update(const orvs_config_t *cfg, orvs_state_t *st, const orvs_fr
         float dph = ph - st->pll_phase;
         float n = roundf((pred - dph) / TWO_PI_F);
         float fm = (dph + TWO_PI_F * n) / (TWO_PI_F * dt);
-        if (!(isfinite(fm) && fabsf(fm - st->freq_hz) < cfg->freq_tol * cfg->beacon_hz)) {
-            /* further off than the tolerance allows: the beacon jumped (or the
-             * reference was bad); search again next frame */
-            st->pll_valid = 0u;
+        float tol_hz = cfg->freq_tol * cfg->beacon_hz;
+        float gate = tol_hz;
+        if (st->pll_n > 0u) {
+            /* phase noise of two frames' fundamental ~ sqrt(2)/SNR [rad] */
+            float s = snr[i] > 0.0f ? 1.41421356f / snr[i] : 1e9f;
+            gate = PLL_GATE_SIGMAS * s / (TWO_PI_F * dt);
+            if (!(gate >= PLL_GATE_MIN_HZ))
+                gate = PLL_GATE_MIN_HZ;
+            if (gate > tol_hz)
+                gate = tol_hz;
+        }
+        if (!(isfinite(fm) && fabsf(fm - st->freq_hz) < gate)) {
+            if (st->pll_n > 0u && st->pll_miss > 0u && isfinite(fm) &&
+                fabsf(fm - st->pll_fmiss) < gate + 0.25f * fabsf(fm - st->freq_hz) &&
+                fabsf(fm - st->freq_hz) < tol_hz) {
+                /* two alike (to a quarter of the step: the fit at the old
+                 * frequency biases the phases): the beacon's frequency moved */
+                st->freq_hz = fm;
+                clamp_freq(cfg, st);
+                st->pll_n = 1u;
+                st->pll_miss = 0u;
+                st->pll_t_ns = r;
+                st->pll_phase = ph;
+                return;
+            }
+            st->pll_fmiss = fm;
+            if (st->pll_n == 0u || ++st->pll_miss >= PLL_MAX_MISSES) {
+                /* the beacon changed (or the reference was bad): search again */
+                st->pll_valid = 0u;
+                st->pll_miss = 0u;
+                return;
+            }
+            /* a phase jump: a new reference, the frequency kept */
+            st->pll_t_ns = r;
+            st->pll_phase = ph;
             return;
         }
+        st->pll_miss = 0u;
         float gain = 1.0f / (float)(st->pll_n + 1u);
         if (gain < FREQ_ALPHA)
             gain = FREQ_ALPHA;
@@ -143,8 +187,10 @@ static void pll_update(const orvs_config_t *cfg, orvs_state_t *st, const orvs_fr
         st->freq_hz += gain * (fm - st->freq_hz);
         clamp_freq(cfg, st);
     }
-    if (!st->pll_valid)
+    if (!st->pll_valid) {
         st->pll_n = 0u;  /* a new lock: the gain schedule starts again */
+        st->pll_miss = 0u;
+    }
     st->pll_t_ns = r;
     st->pll_phase = ph;
     st->pll_axis = (uint8_t)i;

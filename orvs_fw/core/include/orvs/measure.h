@@ -69,6 +69,9 @@ typedef struct {
     uint8_t pll_n;          /* phase updates since acquisition (loop gain schedule) */
     uint32_t acc_samples;
     uint16_t noise_n[2];    /* frames in the smoothed noise_var (gain schedule, threshold dof) */
+    uint8_t pll_miss;       /* consecutive phase updates outside the gate (phase jumps) */
+    uint8_t _pad3[3];
+    float pll_fmiss;        /* the frequency the last gated update measured [Hz] */
 } orvs_state_t;
 
 void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st);

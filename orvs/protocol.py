@@ -42,6 +42,9 @@ PARAM_RAW_EN = "ORVS_RAW_EN"  # 1 = also send ORVS_RAW_SAMPLES
 PARAMS = (PARAM_ESTIMATOR, PARAM_PLAN, PARAM_OUT_RATE, PARAM_AVG, PARAM_LT_EN, PARAM_RAW_EN)
 
 # The sensor's default MAVLink identity (orvs_app_init): system 1, MAV_COMP_ID_PERIPHERAL.
+# The sensor's USART rate (ORVS_USART_BAUD in orvs_fw/ports/stm32f4/src/usart.h;
+# tests/fw checks the two agree): the default for serial connections.
+SENSOR_BAUD = 460800
 SENSOR_SYSID = 1
 SENSOR_COMPID = 158
 TABLE_CHUNK = 200  # bytes per ORVS_TABLE_DATA
@@ -95,6 +98,7 @@ def connection(device_or_path: str, *, apm: bool = False, **kwargs: Any) -> Any:
     p = str(device_or_path)
     if os.path.isfile(p) and not p.lower().endswith(".tlog"):
         kwargs.setdefault("notimestamps", True)
+    kwargs.setdefault("baud", SENSOR_BAUD)
     try:
         conn = mavutil.mavlink_connection(device_or_path, **kwargs)
     except OSError as exc:

@@ -40,7 +40,7 @@ class Meas:
 
 
 class SensorLink:
-    def __init__(self, port: str, baud: int = 921600, timeout_s: float = 5.0) -> None:
+    def __init__(self, port: str, baud: int = protocol.SENSOR_BAUD, timeout_s: float = 5.0) -> None:
         import serial
 
         self.port = port

@@ -30,7 +30,7 @@ from typing import Any, BinaryIO
 from orvs import protocol
 from orvs.errors import OrvsError
 
-DEFAULT_BAUD = 460800  # orvs_fw/ports/stm32f4/src/usart.h ORVS_USART_BAUD
+DEFAULT_BAUD = protocol.SENSOR_BAUD
 REFRESH_S = 0.25
 PARAM_TRIES = 3
 PARAM_WAIT_S = 1.0

@@ -43,7 +43,9 @@ def main() -> None:
     for cfg in (0b0010, 0b0011, 0b0001, 0b0110):  # estimator, plan, averaging
         (fr / f"planned_{cfg}.bin").write_bytes(bytes([cfg, 1]) + sine * 4)
     raw = b"".join(
-        struct.pack("<IHBB", i * 10638, 32768 + int(2000 * math.sin(i / 3.7)), (1, 3, 2, 4)[i % 4], 0)
+        struct.pack(
+            "<IHBB", i * 10638, 32768 + int(2000 * math.sin(i / 3.7)), (1, 3, 2, 4)[i % 4], 0
+        )
         for i in range(200)
     )
     (fr / "raw_200.bin").write_bytes(bytes([0b0010, 0]) + struct.pack("<H", 200) + raw)

@@ -71,7 +71,7 @@ test-c:
 	ctest --test-dir $(HOST_BUILD) --output-on-failure -j $(JOBS)
 
 test-fuzz:
-	orvs_fw/tests/fuzz/run.sh $(FUZZ_BUILD) $${FUZZ_SECONDS:-12}
+	orvs_fw/tests/fuzz/run.sh $(FUZZ_BUILD) $${FUZZ_SECONDS:-60}
 
 fuzz: fuzz-build
 	FUZZ_SECONDS=$${FUZZ_SECONDS:-600} orvs_fw/tests/fuzz/run.sh $(FUZZ_BUILD) $${FUZZ_SECONDS:-600} --per-target

@@ -86,7 +86,11 @@ def test_out_rate_decimates_on_frame_time(run, synth) -> None:
     meas = r.of(protocol.MEASUREMENT)
     assert len(meas) == 100  # 1 s of 500 Hz frames at 100 Hz
     dt = np.diff([m.time_usec for m in meas])
-    assert np.all(dt == 10_000)
+    # Every 5th frame: exactly 10 ms apart once the beacon frequency is acquired.
+    # The first frame is the acquisition frame, whose samples (and so whose
+    # centre time) are a subset of the window: within a period of 10 ms.
+    assert np.all(dt[1:] == 10_000)
+    assert abs(int(dt[0]) - 10_000) < 1_000
 
 
 def test_raw_samples_reproduce_the_frame(run, synth) -> None:

@@ -99,10 +99,17 @@ def connection(device_or_path: str, *, apm: bool = False, **kwargs: Any) -> Any:
     if os.path.isfile(p) and not p.lower().endswith(".tlog"):
         kwargs.setdefault("notimestamps", True)
     kwargs.setdefault("baud", SENSOR_BAUD)
+    # pymavlink's mmap tlog reader indexes the file by message id as it opens it,
+    # with mavutil's module-global dialect: point that at ours while opening, so
+    # our messages are in the index (a typed recv_match would skip them otherwise).
+    old_global = mavutil.mavlink
+    mavutil.mavlink = mod
     try:
         conn = mavutil.mavlink_connection(device_or_path, **kwargs)
     except OSError as exc:
         raise OrvsError(f"{device_or_path}: {exc.strerror or exc}") from exc
+    finally:
+        mavutil.mavlink = old_global
     if not hasattr(conn, "mav"):  # a DataFlash or other non-MAVLink log reader
         return conn
     old = conn.mav

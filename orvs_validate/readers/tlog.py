@@ -12,8 +12,6 @@ share) map it onto the autopilot's clock, and the mapping is reported.
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -109,21 +107,6 @@ def _place(rx: np.ndarray, tb: np.ndarray, ap_offset: float | None) -> np.ndarra
     return rx - ap_offset
 
 
-@contextlib.contextmanager
-def _indexed_with(mod: Any) -> Iterator[None]:
-    """pymavlink's mmap tlog reader indexes the file by message id at open, with
-    mavutil's module-global dialect: point that at ours while opening, so the
-    ORVS messages are in the index (restored afterwards)."""
-    from pymavlink import mavutil
-
-    old = mavutil.mavlink
-    mavutil.mavlink = mod
-    try:
-        yield
-    finally:
-        mavutil.mavlink = old
-
-
 def _scan(path: Path, wanted: set[str], indexed: bool, progress: bool) -> tuple[Any, ...]:
     """One pass over the file: (rows, receive times, messages, bad frames,
     clean, notes). ``indexed``: jump through pymavlink's mmap index (fast);
@@ -132,11 +115,8 @@ def _scan(path: Path, wanted: set[str], indexed: bool, progress: bool) -> tuple[
     from orvs import protocol
 
     try:
-        if indexed:
-            with _indexed_with(protocol.mavlink(apm=True)):
-                conn = protocol.connection(str(path), apm=True)
-        else:
-            conn = protocol.connection(str(path), apm=True)
+        conn = protocol.connection(str(path), apm=True)
+        if not indexed:
             if hasattr(conn, "skip_to_type"):
                 conn.skip_to_type = None  # type: ignore[assignment]
     except OrvsError:

@@ -51,14 +51,14 @@ def test_flight_tlog_is_a_real_mavlink_log_at_the_thesis_rates(rtk):
 
     d, meta = rtk
     from orvs import protocol
-    from orvs_validate.readers.tlog import _indexed_with
 
     log = read_log(d / "flight.tlog", progress=False, raw=False)
     rate = lambda t: (len(t) - 1) / (t[-1] - t[0])  # noqa: E731
-    with _indexed_with(protocol.mavlink(apm=True)):  # pymavlink's own index of the file
-        conn = protocol.connection(str(d / "flight.tlog"), apm=True)
+    conn = protocol.connection(str(d / "flight.tlog"), apm=True)  # pymavlink's own index
     counts = {conn.id_to_name[k]: v for k, v in conn.counts.items()}
     conn.close()
+    # the index was built with our dialect: ORVS messages are in it
+    assert counts["ORVS_MEASUREMENT"] / 420.0 == pytest.approx(50, rel=0.01)
     assert counts["HIGHRES_IMU"] / 420.0 == pytest.approx(200, rel=0.01)
     assert counts["ATTITUDE_QUATERNION"] / 420.0 == pytest.approx(50, rel=0.01)
     assert rate(log.position["GPS_RAW_INT"].t) == pytest.approx(5, rel=0.02)

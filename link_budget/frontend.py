@@ -200,7 +200,6 @@ class Firmware:
     simultaneous_periods: float = _f("periods")
     freq_tol: float = _f("1", hi=0.5)
     min_snr: float = _f("1", strict=False)
-    stage_gain_ratio: float = _f("V/V")
     source: str = _s()
 
 

@@ -40,8 +40,7 @@ KEYS: list[tuple[str, str, str]] = [
 # Derived: stage 3's gain at the beacon frequency (inverting, R_in + C_in in series:
 # a single-pole high-pass), i.e. stage-3 / stage-2 amplitude at the ADC. 45 V/V with
 # the 225 Hz corner is 43.90 at 1 kHz (the board file's old hand-typed 45 was 2.5 %
-# off). firmware.stage_gain_ratio, if still present (the link budget's loader
-# reads it), must agree.
+# off). A hand-typed firmware.stage_gain_ratio is refused unless it agrees.
 RATIO_KEY = "firmware.stage_gain_ratio"
 RATIO_REL_TOL = 1e-3
 

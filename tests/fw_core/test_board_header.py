@@ -51,12 +51,12 @@ def test_stage_gain_ratio_is_derived_from_stage3(tmp_path):
     assert "#define ORVS_BOARD_STAGE_GAIN_RATIO 43.9024" in out.read_text()
     src = tmp_path / "frontend.toml"
     text = TOML.read_text()
-    # a change of stage 3 moves it; the echo in [firmware] must follow or go
-    start = text.index("stage_gain_ratio = ")
-    no_echo = text[:start] + text[text.index("\n", start) + 1 :]
-    src.write_text(no_echo.replace("highpass_hz = 225.0", "highpass_hz = 500.0"))
+    assert "stage_gain_ratio" not in text  # derived, not typed
+    # a change of stage 3 moves it
+    src.write_text(text.replace("highpass_hz = 225.0", "highpass_hz = 500.0"))
     assert run(src, out).returncode == 0
     assert "#define ORVS_BOARD_STAGE_GAIN_RATIO 40.2492" in out.read_text()
-    src.write_text(text.replace("highpass_hz = 225.0", "highpass_hz = 500.0"))
+    # a hand-typed copy that disagrees with [stage3] is refused
+    src.write_text(text.replace("[firmware]\n", "[firmware]\nstage_gain_ratio = 45.0\n"))
     r = run(src, tmp_path / "h2.h")
     assert r.returncode == 2 and "firmware.stage_gain_ratio" in r.stderr and str(src) in r.stderr

@@ -276,8 +276,18 @@ def cmd_plans(args: argparse.Namespace) -> int:
     out: dict[str, Any] = {"variant": args.variant, "plans": {}}
     for name in plans:
         freqs = MB.plan_frequencies(fe, name)
+        board = MB.plan_frequencies(fe, name, "board")
         tol = fe.beacon_plans[name].tolerance
-        per: dict[str, Any] = {"frequency_hz": list(freqs), "tolerance": tol}
+        per: dict[str, Any] = {
+            "divisor": list(fe.beacon_plans[name].divisor),
+            "frequency_hz": list(freqs),  # host port: what the simulations sample
+            "frequency_hz_board": list(board),
+            "conversion_period_ns": {
+                "host": MB.conversion_period_ns("host"),
+                "board": MB.conversion_period_ns("board"),
+            },
+            "tolerance": tol,
+        }
         for acq in ("thesis", "simultaneous"):
             w = MB.window_s(fe, acq)
             per[acq] = {
@@ -310,7 +320,13 @@ def cmd_plans(args: argparse.Namespace) -> int:
             }
         out["plans"][name] = per
         if C.text_wanted(args):
-            print(f"plan {name}: {', '.join(f'{f:g}' for f in freqs)} Hz, tolerance {tol:g}")
+            cp = per["conversion_period_ns"]
+            print(
+                f"plan {name}: fs_ch / ({', '.join(str(m) for m in per['divisor'])}) = "
+                f"{', '.join(f'{f:.2f}' for f in freqs)} Hz (host port, {cp['host']:.0f} ns), "
+                f"{', '.join(f'{f:.2f}' for f in board)} Hz (board, {cp['board']:.0f} ns), "
+                f"tolerance {tol:g}"
+            )
             for acq in ("thesis", "simultaneous"):
                 a = per[acq]
                 print(

@@ -53,12 +53,18 @@ class Detector:
 
 @dataclass(frozen=True)
 class BeaconPlan:
-    """A frequency-division plan: each beacon's square-wave frequency [Hz] (beacon
-    id = index) and the tolerance of every beacon's clock (fraction)."""
+    """A frequency-division plan locked to the sampling (``[beacon_plans]``, read by
+    :func:`orvs.config.beacon_plan`): beacon b (id = index) at fs_ch / divisor[b],
+    and the tolerance of every beacon's clock (fraction)."""
 
     name: str
-    frequency_hz: tuple[float, ...]
+    divisor: tuple[int, ...]
     tolerance: float
+
+    def frequencies_hz(self, fs_channel_hz: float) -> tuple[float, ...]:
+        """Nominal frequencies [Hz] at the per-channel rate fs_channel_hz [Hz]
+        (the one conversion: fs_ch / M_b, as :func:`orvs.config.beacon_plan_hz`)."""
+        return config.plan_hz(self.divisor, fs_channel_hz, self.name)
 
 
 @dataclass(frozen=True)
@@ -164,7 +170,8 @@ class Modulation:
 
 @dataclass(frozen=True)
 class BeaconClock:
-    frequency_tolerance: float = _f("1", strict=False, hi=0.5)
+    frequency_tolerance: float = _f("1", strict=False, hi=0.5)  # crystal: the locked plans
+    rc_frequency_tolerance: float = _f("1", strict=False, hi=0.5)  # RC alternative, one beacon
     phase_jitter_rad_per_rts: float = _f("rad/rts", strict=False)
     source: str = _s()
 
@@ -461,6 +468,7 @@ def load_frontend(path: str | Path | None = None) -> FrontEnd:
     p = Path(path) if path is not None else DEFAULT_PATH
     where = str(p)
     raw = config.load_frontend(p)
+    plans = _beacon_plans(raw)
     raw.pop("_source", None)
     if raw.get("schema_version") != 1:
         raise OrvsError(f"{where}: schema_version: expected 1, got {raw.get('schema_version')!r}")
@@ -487,35 +495,27 @@ def load_frontend(path: str | Path | None = None) -> FrontEnd:
         ambients=ambients,
         channels=from_doc(raw, where),
         path=where,
-        beacon_plans=_beacon_plans(raw.get("beacon_plans", {}), where),
+        beacon_plans=plans,
     )
     validate(fe)
     return fe
 
 
-def _beacon_plans(table: Any, where: str) -> dict[str, BeaconPlan]:
-    """[beacon_plans]: name = { frequency_hz = [..], tolerance = x } (source: text)."""
+def _beacon_plans(doc: dict[str, Any]) -> dict[str, BeaconPlan]:
+    """[beacon_plans]: name = { divisor = [M, ...], tolerance = x } (source: text),
+    each entry read by :func:`orvs.config.beacon_plan` (the one reader)."""
+    table = doc.get("beacon_plans", {})
     if not isinstance(table, dict):
-        raise OrvsError(f"{where}: beacon_plans: expected a table")
+        raise OrvsError(f"{doc.get('_source')}: beacon_plans: expected a table")
     out: dict[str, BeaconPlan] = {}
     for name, v in table.items():
         if name == "source":
             continue
-        key = f"beacon_plans.{name}"
-        if not isinstance(v, dict) or not isinstance(v.get("frequency_hz"), list):
+        if not isinstance(v, dict):
             raise OrvsError(
-                f"{where}: {key}: expected {{ frequency_hz = [Hz, ...], tolerance = x }}"
+                f"{doc.get('_source')}: beacon_plans.{name}: expected "
+                "{ divisor = [M, ...], tolerance = x }"
             )
-        freqs = v["frequency_hz"]
-        if not freqs:
-            raise OrvsError(f"{where}: {key}.frequency_hz: expected at least one frequency [Hz]")
-        for i, f in enumerate(freqs):
-            _check_value(where, f"{key}.frequency_hz[{i}]", {"unit": "Hz", "lo": 0.0}, f)
-        if len({float(f) for f in freqs}) != len(freqs):
-            raise OrvsError(f"{where}: {key}.frequency_hz: two beacons share a frequency")
-        tol = v.get("tolerance")
-        _check_value(
-            where, f"{key}.tolerance", {"unit": "1", "lo": 0.0, "strict": False, "hi": 0.5}, tol
-        )
-        out[name] = BeaconPlan(name, tuple(float(f) for f in freqs), float(tol or 0.0))
+        div, tol = config.beacon_plan(name, doc)
+        out[name] = BeaconPlan(name, div, tol)
     return out

@@ -37,6 +37,7 @@ import numpy as np
 import numpy.typing as npt
 
 from link_budget.frontend import FrontEnd
+from orvs import config
 from orvs.errors import OrvsError
 
 ArrayF = npt.NDArray[np.float64]
@@ -62,13 +63,47 @@ class BeaconSpec:
         return self.frequency_hz * (1.0 + self.freq_offset)
 
 
-def plan_frequencies(fe: FrontEnd, plan: str) -> tuple[float, ...]:
-    """The beacons' nominal frequencies [Hz] of a ``[beacon_plans]`` entry."""
+PORTS = ("host", "board")  # whose conversion period a plan is built to
+
+
+def conversion_period_ns(port: str = "host") -> float:
+    """One conversion's period [ns] of the simultaneous plan as a port runs it:
+    ``host`` the core's own schedule (the host port and every simulation here,
+    10638 ns), ``board`` the STM32F4 image's timer-rounded one (10750 ns,
+    :func:`orvs.fwtool.armbench.image_period_ns`, orvs_fw/ports/stm32f4/README.md)."""
+    if port not in PORTS:
+        raise OrvsError(f"port {port!r}: expected one of {list(PORTS)}")
+    core = _core("simultaneous")
+    seen: list[Any] = []
+
+    def fn(ch: Any, t: Any) -> Any:
+        seen.append(np.asarray(t))
+        return np.full(len(ch), 32768, dtype=np.uint16)
+
+    core.acquire(fn, 1_000_000_000)
+    t = seen[0]
+    host = float(t[1] - t[0])
+    if port == "host":
+        return host
+    from orvs.fwtool.armbench import image_period_ns
+
+    return float(image_period_ns(host))
+
+
+def plan_channel_rate_hz(port: str = "host") -> float:
+    """fs_ch [Hz] the beacon plans are locked to: the simultaneous plan's
+    per-channel rate at the port's conversion period (:func:`orvs.config.channel_rate_hz`)."""
+    return config.channel_rate_hz(conversion_period_ns(port))
+
+
+def plan_frequencies(fe: FrontEnd, plan: str, port: str = "host") -> tuple[float, ...]:
+    """The beacons' nominal frequencies [Hz] of a ``[beacon_plans]`` entry for the
+    sensor of ``port`` (fs_ch / M_b; the simulations sample as the host port)."""
     if plan not in fe.beacon_plans:
         raise OrvsError(
             f"beacon plan {plan!r}: expected one of {sorted(fe.beacon_plans)} ({fe.path} [beacon_plans])"
         )
-    return fe.beacon_plans[plan].frequency_hz
+    return fe.beacon_plans[plan].frequencies_hz(plan_channel_rate_hz(port))
 
 
 def channel_rate_hz(fe: FrontEnd, acq_plan: str) -> float:
@@ -378,7 +413,7 @@ def crosstalk(
     power_ratio: float = 10.0,
     weak_power_density_w_m2: float = 0.02e-3,
     n_frames: int = 40,
-    tolerance: float = 0.001,
+    tolerance: float | None = None,
     seed: int = 0,
     template: bool = False,
 ) -> dict[str, Any]:
@@ -386,10 +421,12 @@ def crosstalk(
     ``harmonics``, or with ``template`` the whole-waveform fit): beacon 0 (weak,
     at (2, 1) deg) alone, then with every other beacon at ``power_ratio`` x its
     power (at (-5, 3), (6, -4), (-3, -6) deg ...), clocks drifting within the
-    tolerance, random phases; the same frames' schedule. Returns the largest and
+    tolerance (default: the board's crystal beacon_clock.frequency_tolerance), random phases; the same frames' schedule. Returns the largest and
     RMS change of beacon 0's angles [deg] (X and Y), and the oracle's own error
     alone (its floor: unfitted harmonics, quantisation)."""
     rng = np.random.default_rng(seed)
+    if tolerance is None:
+        tolerance = fe.beacon_clock.frequency_tolerance
     orc = TemplateOracle(fe) if template else None
     dirs = [(2.0, 1.0), (-5.0, 3.0), (6.0, -4.0), (-3.0, -6.0), (4.0, 5.0), (-6.0, -2.0)]
     deg_per_xm = math.degrees(fe.detector_half_m / fe.optics.focal_length_m)

@@ -149,14 +149,16 @@ def run_point(
     estimators, all on the same samples.
 
     The beacon runs free with ``beacon_freq_offset`` (default: the board file's
-    beacon_clock.frequency_tolerance): with an exact 1 kHz beacon every 20 ms
+    beacon_clock.rc_frequency_tolerance, a lone beacon on an RC clock): with an exact 1 kHz beacon every 20 ms
     tick would see the same phase and a phase-dependent estimator error would
     show as a bias instead of the noise it is in the field."""
     from link_budget.timedomain import FrontEndModel
 
     dsp = _dsp()
     mask = status.invalid_mask()
-    off = fe.beacon_clock.frequency_tolerance if beacon_freq_offset is None else beacon_freq_offset
+    off = (
+        fe.beacon_clock.rc_frequency_tolerance if beacon_freq_offset is None else beacon_freq_offset
+    )
     model = FrontEndModel(fe, seed=seed, variant=variant, beacon_freq_offset=off, ambient=ambient)
     cfgs = [Config(plan, e, windows_averaged) for e in estimators]
     cores = [dsp.Core(core_config(dsp, c)) for c in cfgs]
@@ -503,7 +505,7 @@ def phase_floor(
 ) -> dict[str, float]:
     """Spread of Xm over the beacon's phase with the model's noise off (ADC
     quantisation stays): the deterministic floor of an estimator and plan. The
-    beacon runs free (board-file clock tolerance) and frames start at random
+    beacon runs free (board-file RC clock tolerance, as :func:`run_point`) and frames start at random
     times 20 .. 21 ms apart, so each frame sees a different phase of one
     continuous beacon clock, as in flight."""
     from link_budget.timedomain import FrontEndModel
@@ -515,7 +517,7 @@ def phase_floor(
         fe,
         noise=False,
         jitter=False,
-        beacon_freq_offset=fe.beacon_clock.frequency_tolerance,
+        beacon_freq_offset=fe.beacon_clock.rc_frequency_tolerance,
         beacon_phase_rad=float(rng.uniform(0, 2 * math.pi)),
     )
     xs, ys = [], []

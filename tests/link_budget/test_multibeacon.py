@@ -109,12 +109,13 @@ def test_bad_plans_collide() -> None:
 def test_crosstalk_template_oracle_small_harmonic_oracle_large() -> None:
     """The README's plan finding: with beacon 1 at 10x beacon 0's power, a harmonic
     lock-in (k = 1, 3, 5) moves beacon 0 by ~0.1 deg through beacon 1's unfitted,
-    aliased harmonics; the whole-waveform template fit by < 0.01 deg."""
+    aliased harmonics; the whole-waveform template fit by < 0.01 deg. On the 1 / 2 kHz
+    plan the finding was made on (not locked to the sampling, RC clocks)."""
     fe = load_frontend()
-    fr = MB.plan_frequencies(fe, "pair")
-    h = MB.crosstalk(fe, fr, acq_plan="thesis", n_frames=4)
+    fr = (1000.0, 2000.0)
+    h = MB.crosstalk(fe, fr, acq_plan="thesis", n_frames=4, tolerance=1e-3)
     assert h["crosstalk_max_deg"] > 0.03
-    t = MB.crosstalk(fe, fr, acq_plan="thesis", n_frames=4, template=True)
+    t = MB.crosstalk(fe, fr, acq_plan="thesis", n_frames=4, template=True, tolerance=1e-3)
     assert t["crosstalk_max_deg"] < 0.005
 
 

@@ -31,6 +31,7 @@ __all__ = [
     "MAX_BEACONS",
     "MAX_SAMPLES",
     "CalError",
+    "BeaconTable",
     "Core",
     "CoreConfig",
     "Estimator",
@@ -53,7 +54,7 @@ __all__ = [
 ]
 
 MAX_SAMPLES = 1024  # ORVS_MAX_SAMPLES in frame.h (checked against the C at load)
-MAX_BEACONS = 4  # ORVS_MB_MAX in multi.h (checked against the C at load)
+MAX_BEACONS = 4  # ORVS_MB_MAX in config.h (checked against the C at load)
 
 
 class Estimator(IntEnum):
@@ -118,6 +119,28 @@ _CFG_INT_FIELDS = ("sat_low", "sat_high", "estimator", "plan", "windows_averaged
 
 
 @dataclass(frozen=True)
+class BeaconTable:
+    """orvs_beacon_table_t (config.h): the configured beacons of the several-beacon
+    mode. ids: nonzero, unique (1..255); freq_hz: each nominal frequency [Hz], any
+    order; tol: each beacon clock's tolerance [fraction]. Checked by
+    orvs_config_check (through CoreConfig.check)."""
+
+    ids: tuple[int, ...]
+    freq_hz: tuple[float, ...]
+    tol: float = 1e-4
+
+    def __post_init__(self) -> None:
+        if len(self.ids) != len(self.freq_hz):
+            raise OrvsError(
+                f"beacon table: {len(self.ids)} ids but {len(self.freq_hz)} frequencies"
+            )
+        if not 1 <= len(self.ids) <= MAX_BEACONS:
+            raise OrvsError(f"beacon table: expected 1..{MAX_BEACONS} beacons, got {len(self.ids)}")
+        if any(not 0 <= int(i) <= 255 for i in self.ids):
+            raise OrvsError(f"beacon table: ids {list(self.ids)} must fit 0..255")
+
+
+@dataclass(frozen=True)
 class CoreConfig:
     """orvs_config_t (same field names and units; see config.h)."""
 
@@ -136,6 +159,7 @@ class CoreConfig:
     estimator: int
     plan: int
     windows_averaged: int
+    beacons: BeaconTable | None = None  # several beacons (None: the single-beacon mode)
 
     @classmethod
     def default(cls) -> CoreConfig:
@@ -149,6 +173,18 @@ class CoreConfig:
     def _from_c(cls, c: Any) -> CoreConfig:
         kw: dict[str, Any] = {}
         for f in dataclasses.fields(cls):
+            if f.name == "beacons":
+                n = int(c.beacons.n)
+                kw["beacons"] = (
+                    BeaconTable(
+                        tuple(int(c.beacons.id[i]) for i in range(n)),
+                        tuple(float(str(np.float32(c.beacons.freq_hz[i]))) for i in range(n)),
+                        float(str(np.float32(c.beacons.tol))),
+                    )
+                    if 0 < n <= MAX_BEACONS
+                    else None
+                )
+                continue
             v = getattr(c, f.name)
             # float32 fields as their shortest decimal (0.05, not 0.05000000074505806):
             # the same float32 goes back to C
@@ -158,10 +194,19 @@ class CoreConfig:
         return cls(**kw)
 
     def _to_c(self) -> Any:
-        ffi, _ = _core()
+        ffi, lib = _core()
         c = ffi.new("orvs_config_t *")
+        lib.orvs_config_default(c)  # every field is set below; the table's defaults stay
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
+            if f.name == "beacons":
+                if v is not None:
+                    c.beacons.n = len(v.ids)
+                    for i, (b, fq) in enumerate(zip(v.ids, v.freq_hz, strict=True)):
+                        c.beacons.id[i] = int(b)
+                        c.beacons.freq_hz[i] = float(fq)
+                    c.beacons.tol = float(v.tol)
+                continue
             if f.name in _CFG_INT_FIELDS:
                 iv = int(v)
                 lim = 0xFFFF if f.name.startswith("sat_") else 0xFF
@@ -179,7 +224,8 @@ class CoreConfig:
         if rc != 0:
             ffi, _ = _core()
             name = ffi.string(lib.orvs_config_field_name(rc)).decode()
-            raise OrvsError(f"core config: {name} = {getattr(self, name, '?')!r} out of range")
+            what = getattr(self, name.split(".")[0].split(" ")[0], "?")
+            raise OrvsError(f"core config: {name} = {what!r} out of range")
         return self
 
     def replace(self, **kw: Any) -> CoreConfig:
@@ -245,6 +291,7 @@ class Measurement:
     estimator: int
     plan: int
     windows: int
+    beacon_id: int = 0  # the beacon table's id (0: the single-beacon mode)
 
     @property
     def valid(self) -> bool:
@@ -256,7 +303,7 @@ _MEAS_FLOATS = (
     "xm", "ym", "angle_x", "angle_y", "snr_x", "snr_y",
     "sigma_x", "sigma_y", "freq_hz", "xy_skew_us",
 )  # fmt: skip
-_MEAS_INTS = ("n_samples", "stage_x", "stage_y", "estimator", "plan", "windows")
+_MEAS_INTS = ("n_samples", "stage_x", "stage_y", "estimator", "plan", "windows", "beacon_id")
 
 
 def _measurement(m: Any) -> Measurement:

@@ -65,6 +65,8 @@ CDEF = r"""
 #define ORVS_ST_OVERRUN ...
 #define ORVS_ST_BAD_INPUT ...
 #define ORVS_ST_CLOCK_FALLBACK ...
+#define ORVS_ST_SWITCHING ...
+#define ORVS_ST_FREQ_UNLOCKED ...
 #define ORVS_ST_INVALID_MASK ...
 #define ORVS_EST_RECTIFIED ...
 #define ORVS_EST_LOCKIN ...
@@ -72,6 +74,14 @@ CDEF = r"""
 #define ORVS_PLAN_SIMULTANEOUS ...
 #define ORVS_LT_RADIANS ...
 #define ORVS_LT_TANGENT ...
+
+typedef struct {
+    uint8_t n;
+    uint8_t id[4];
+    float freq_hz[4];
+    float tol;
+    ...;
+} orvs_beacon_table_t;
 
 typedef struct {
     float beacon_hz;
@@ -90,6 +100,7 @@ typedef struct {
     uint8_t plan;
     uint8_t windows_averaged;
     uint8_t _pad;
+    orvs_beacon_table_t beacons;
 } orvs_config_t;
 
 typedef struct {
@@ -159,6 +170,7 @@ typedef struct {
     uint8_t estimator;
     uint8_t plan;
     uint8_t windows;
+    uint8_t beacon_id;
     ...;
 } orvs_measurement_t;
 
@@ -176,6 +188,7 @@ typedef struct {
 
 void orvs_config_default(orvs_config_t *cfg);
 int orvs_config_check(const orvs_config_t *cfg);
+float orvs_config_window_hz(const orvs_config_t *cfg);
 const char *orvs_config_field_name(int code);
 
 void orvs_plan_init(orvs_plan_state_t *ps);
@@ -205,6 +218,9 @@ uint32_t orvs_caltable_lookup(const orvs_caltable_t *t, float xm, float ym,
 void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st);
 int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
                        orvs_state_t *st, const orvs_frame_t *f, orvs_measurement_t *out);
+int orvs_process_frame_beacons(const orvs_config_t *cfg, const orvs_caltable_t *table,
+                               orvs_state_t *st, const orvs_frame_t *f,
+                               orvs_measurement_t out[]);
 float orvs_nominal_angle(const orvs_config_t *cfg, float ratio);
 float orvs_ratio_sigma(float a1, float a2, float noise_var);
 float orvs_angle_sigma(const orvs_config_t *cfg, float xm, float sigma_xm);

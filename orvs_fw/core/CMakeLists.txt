@@ -27,6 +27,7 @@ add_library(orvs_core STATIC
   src/crc32.c     # CRC-32 of the table format
   src/caltable.c  # table validation and O(1) bilinear lookup
   src/measure.c   # frame -> measurement pipeline, averaging, status
+  src/measure_beacons.c # several beacons through the loop: per-beacon tracking, status
   src/los.c       # sensor direction -> LANDING_TARGET through the mounting
   "${ORVS_BOARD_H}")
 add_dependencies(orvs_core orvs_board_h)

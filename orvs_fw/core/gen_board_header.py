@@ -33,6 +33,8 @@ KEYS: list[tuple[str, str, str]] = [
     ("ORVS_BOARD_SIM_PERIODS", "firmware.simultaneous_periods", "f"),
     ("ORVS_BOARD_FREQ_TOL", "firmware.freq_tol", "f"),
     ("ORVS_BOARD_MIN_SNR", "firmware.min_snr", "f"),
+    # several beacons: the default table's clock tolerance (the locked pair plan's)
+    ("ORVS_BOARD_BEACON_TOL", "beacon_plans.pair.tolerance", "f"),
     ("ORVS_BOARD_STAGE3_GAIN", "stage3.gain", "f"),
     ("ORVS_BOARD_STAGE3_HIGHPASS_HZ", "stage3.highpass_hz", "f"),
 ]

@@ -7,6 +7,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #include "orvs/frame.h"
 #include "orvs/plan.h"
@@ -30,10 +31,65 @@ void orvs_config_default(orvs_config_t *cfg)
     cfg->plan = (uint8_t)ORVS_PLAN_SIMULTANEOUS;
     cfg->windows_averaged = 1u;
     cfg->_pad = 0u;
+    memset(&cfg->beacons, 0, sizeof cfg->beacons);  /* n = 0: the single-beacon mode */
+    cfg->beacons.tol = ORVS_BOARD_BEACON_TOL;
+}
+
+float orvs_config_window_hz(const orvs_config_t *cfg)
+{
+    float f = cfg->beacon_hz;
+    if (cfg->beacons.n == 0u || cfg->beacons.n > ORVS_MB_MAX)
+        return f;
+    f = cfg->beacons.freq_hz[0];
+    for (int i = 1; i < cfg->beacons.n; i++)
+        if (cfg->beacons.freq_hz[i] < f)
+            f = cfg->beacons.freq_hz[i];
+    return f;
 }
 
 /* NaN fails every comparison, so "!(lo <= x && x <= hi)" also refuses NaN. */
 static int in_range(float x, float lo, float hi) { return isfinite(x) && x >= lo && x <= hi; }
+
+/* The beacon table (config.h): only when beacons.n > 0. The lowest frequency's
+ * frame (sim_periods of its periods at -freq_tol, as the plan sizes it) must fit
+ * a frame, and every beacon stay below 0.4 x the simultaneous plan's per-channel
+ * rate (its fundamental must be fitted; multifit.c drops a beacon above). */
+static int check_beacons(const orvs_config_t *cfg)
+{
+    const orvs_beacon_table_t *t = &cfg->beacons;
+    if (t->n > ORVS_MB_MAX)
+        return ORVS_CFG_E_BEACONS_N;
+    if (cfg->plan != (uint8_t)ORVS_PLAN_SIMULTANEOUS || cfg->estimator != (uint8_t)ORVS_EST_LOCKIN)
+        return ORVS_CFG_E_BEACONS_MODE;
+    const float fs_ch = cfg->adc_rate_sps / 4.0f;
+    float fmin = 0.0f;
+    for (int i = 0; i < t->n; i++) {
+        if (t->id[i] == 0u)
+            return ORVS_CFG_E_BEACONS_ID;
+        for (int j = 0; j < i; j++)
+            if (t->id[j] == t->id[i])
+                return ORVS_CFG_E_BEACONS_ID;
+    }
+    for (int i = 0; i < t->n; i++) {
+        const float fi = t->freq_hz[i];
+        if (!in_range(fi, 200.0f, 10000.0f) || !(fi < 0.4f * fs_ch))
+            return ORVS_CFG_E_BEACONS_FREQ;
+        for (int j = 0; j < i; j++) {
+            const float hi = fi > t->freq_hz[j] ? fi : t->freq_hz[j];
+            if (fabsf(fi - t->freq_hz[j]) < 0.1f * hi)
+                return ORVS_CFG_E_BEACONS_FREQ;
+        }
+        if (fmin == 0.0f || fi < fmin)
+            fmin = fi;
+    }
+    if (cfg->sim_periods / (fmin * (1.0f - cfg->freq_tol)) * cfg->adc_rate_sps + 4.0f >
+        (float)ORVS_MAX_SAMPLES)
+        return ORVS_CFG_E_BEACONS_FREQ;
+    if (!in_range(t->tol, 1e-6f, 0.01f))
+        return ORVS_CFG_E_BEACONS_TOL;
+    return ORVS_CFG_OK;
+}
+
 
 int orvs_config_check(const orvs_config_t *cfg)
 {
@@ -74,6 +130,8 @@ int orvs_config_check(const orvs_config_t *cfg)
         return ORVS_CFG_E_PLAN;
     if (cfg->windows_averaged < 1u)
         return ORVS_CFG_E_WINDOWS_AVERAGED;
+    if (cfg->beacons.n != 0u)
+        return check_beacons(cfg);
     return ORVS_CFG_OK;
 }
 
@@ -96,6 +154,11 @@ const char *orvs_config_field_name(int code)
     case ORVS_CFG_E_ESTIMATOR: return "estimator";
     case ORVS_CFG_E_PLAN: return "plan";
     case ORVS_CFG_E_WINDOWS_AVERAGED: return "windows_averaged";
+    case ORVS_CFG_E_BEACONS_N: return "beacons.n";
+    case ORVS_CFG_E_BEACONS_ID: return "beacons.id";
+    case ORVS_CFG_E_BEACONS_FREQ: return "beacons.freq_hz";
+    case ORVS_CFG_E_BEACONS_TOL: return "beacons.tol";
+    case ORVS_CFG_E_BEACONS_MODE: return "beacons (plan/estimator)";
     default: return "?";
     }
 }

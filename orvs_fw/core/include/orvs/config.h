@@ -7,6 +7,33 @@
 
 #include <stdint.h>
 
+/* Beacons fitted jointly at most (several-beacon mode, multi.h; README "Several beacons"). */
+#define ORVS_MB_MAX 4
+
+/* The configured beacons (issue 14; core/README.md "Several beacons").
+ * n = 0: the single-beacon mode (cfg->beacon_hz, measurements carry beacon id 0;
+ *   the other fields are then ignored and not checked).
+ * n = 1..ORVS_MB_MAX: orvs_process_frame_beacons fits these beacons jointly and
+ *   reports one measurement per beacon with its id. Entries 0..n-1 are used, in
+ *   any order (the loop does not need them sorted): id[b] unique and nonzero;
+ *   freq_hz[b] its nominal frequency, 200 .. 10000 Hz, below 0.4 x the
+ *   per-channel sample rate of the simultaneous plan, and no two within 10 % of
+ *   each other (the fit's resolution is about half the lowest frequency). The
+ *   crosstalk figures need the sampling-locked plan, freq = fs_ch / M with M
+ *   from hardware/frontend.toml [beacon_plans] (divisors 24, 12 or 48, 24, 12, 6);
+ *   other frequencies run but leak (README). tol: each beacon's clock tolerance,
+ *   fraction (1e-6 .. 0.01; a crystal is 1e-4): its tracked frequency stays within
+ *   freq_hz[b] x (1 +/- tol). The frame then spans cfg->sim_periods periods of the
+ *   lowest table frequency (cfg->beacon_hz is not used for it). Requires the
+ *   simultaneous plan and the lock-in estimator. */
+typedef struct {
+    uint8_t n;
+    uint8_t id[ORVS_MB_MAX];
+    uint8_t _pad[3];
+    float freq_hz[ORVS_MB_MAX];
+    float tol;
+} orvs_beacon_table_t;
+
 typedef enum { ORVS_EST_RECTIFIED = 0, ORVS_EST_LOCKIN = 1, ORVS_EST_COUNT } orvs_estimator_t;
 typedef enum { ORVS_PLAN_THESIS = 0, ORVS_PLAN_SIMULTANEOUS = 1, ORVS_PLAN_COUNT } orvs_plan_kind_t;
 
@@ -30,10 +57,16 @@ typedef struct {
     uint8_t plan;             /* orvs_plan_kind_t */
     uint8_t windows_averaged; /* frames combined per output measurement (>= 1) */
     uint8_t _pad;
+    orvs_beacon_table_t beacons; /* several beacons (n = 0: off, the single-beacon mode) */
 } orvs_config_t;
 
-/* Board defaults (from the generated orvs_board.h). */
+/* Board defaults (from the generated orvs_board.h); beacons.n = 0, beacons.tol the
+ * board's beacon clock tolerance. */
 void orvs_config_default(orvs_config_t *cfg);
+
+/* The frequency whose periods size the simultaneous plan's frame [Hz]:
+ * cfg->beacon_hz, or with a beacon table (beacons.n > 0) its lowest frequency. */
+float orvs_config_window_hz(const orvs_config_t *cfg);
 
 /* 0 if every field is in range, else a negative code naming the first bad field
  * (ORVS_CFG_E_*); the core refuses to run on a bad config. */
@@ -56,7 +89,13 @@ enum {
     ORVS_CFG_E_MIN_SNR = -12,         /* 0 .. 1e6 */
     ORVS_CFG_E_ESTIMATOR = -13,
     ORVS_CFG_E_PLAN = -14,
-    ORVS_CFG_E_WINDOWS_AVERAGED = -15 /* 1 .. 255 */
+    ORVS_CFG_E_WINDOWS_AVERAGED = -15, /* 1 .. 255 */
+    /* the beacon table (checked only when beacons.n > 0): */
+    ORVS_CFG_E_BEACONS_N = -16,       /* n <= ORVS_MB_MAX */
+    ORVS_CFG_E_BEACONS_ID = -17,      /* ids nonzero and unique */
+    ORVS_CFG_E_BEACONS_FREQ = -18,    /* 200 .. 10000 Hz, < 0.4 fs_ch, >= 10 % apart, frame fits */
+    ORVS_CFG_E_BEACONS_TOL = -19,     /* 1e-6 .. 0.01 */
+    ORVS_CFG_E_BEACONS_MODE = -20     /* needs plan simultaneous and estimator lockin */
 };
 
 /* Name of the orvs_config_t field an ORVS_CFG_E_* code refers to ("" for OK,

@@ -30,8 +30,48 @@ typedef struct {
     uint8_t estimator;     /* orvs_estimator_t used */
     uint8_t plan;          /* orvs_plan_kind_t used */
     uint8_t windows;       /* frames combined */
-    uint8_t _pad;
+    uint8_t beacon_id;     /* the beacon table's id (cfg->beacons.id[]); 0 in single-beacon mode */
 } orvs_measurement_t;
+
+/* One configured beacon's state across frames (several-beacon mode). */
+typedef struct {
+    float freq_hz;          /* tracked frequency [Hz], within the table's nominal x (1 +/- tol) */
+    float noise_var[2];     /* smoothed noise per axis along a unit template (as orvs_state_t's) */
+    uint16_t noise_n[2];    /* frames in noise_var (threshold dof) */
+    uint8_t noise_stage[2]; /* stage noise_var belongs to (0 = none yet) */
+    uint8_t pll_valid;      /* frequency tracked (phase reference held) */
+    uint8_t pll_n;          /* phase updates since the lock (gain schedule) */
+    uint8_t pll_axis;       /* axis and stage of the reference phase */
+    uint8_t pll_stage;
+    uint64_t pll_t_ns;      /* time of the reference phase [ns, absolute] */
+    float pll_phase;        /* fundamental phase of the pair sum there [rad] */
+    /* averaging over cfg->windows_averaged frames */
+    float acc_amp[4];
+    float acc_w[2];
+    float acc_noise[2];
+    float acc_freq_hz;
+    uint32_t acc_status;
+    uint8_t acc_stage[2];
+    uint8_t _pad[2];
+} orvs_beacon_state_t;
+
+/* The several-beacon mode's state: one orvs_beacon_state_t per table entry (same
+ * order as cfg->beacons), the guard comb's smoothed level per axis, and the table
+ * it was set up for (a changed table resets it: no call needed after a parameter
+ * change). */
+typedef struct {
+    orvs_beacon_state_t b[ORVS_MB_MAX];
+    float guard_var[2];     /* smoothed guard power per axis [counts^2, of its stage] */
+    uint16_t guard_n[2];    /* frames in guard_var */
+    uint8_t guard_stage[2];
+    uint8_t acc_n;          /* frames in the current average */
+    uint8_t _pad[3];
+    uint32_t acc_status;    /* frame-level bits (BAD_INPUT, OVERRUN) of the average */
+    uint64_t acc_t_us;
+    float acc_dt_us, acc_skew_us;
+    uint32_t acc_samples;
+    orvs_beacon_table_t table; /* the table b[] belongs to */
+} orvs_beacons_state_t;
 
 typedef struct {
     orvs_plan_state_t plan;
@@ -79,11 +119,14 @@ typedef struct {
     uint32_t scan_seq;
     uint64_t scan_t0_us;
     fs_frame_t scan;
+    /* several beacons (orvs_process_frame_beacons; cfg->beacons.n > 0): */
+    orvs_beacons_state_t mb;
 } orvs_state_t;
 
 void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st);
 
-/* Process one frame. table may be NULL (uncalibrated). Returns 1 when *out holds
+/* Process one frame (the single-beacon mode: cfg->beacon_hz; it ignores
+ * cfg->beacons). table may be NULL (uncalibrated). Returns 1 when *out holds
  * a new measurement (every cfg->windows_averaged frames), 0 otherwise. Updates
  * st->plan so the next frame samples the right stages. Never writes NaN/Inf. */
 /* A frame is complete (a pipelined port, before it starts the next frame's
@@ -93,6 +136,22 @@ void orvs_frame_acquired(const orvs_config_t *cfg, orvs_state_t *st, const orvs_
 
 int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
                        orvs_state_t *st, const orvs_frame_t *f, orvs_measurement_t *out);
+
+/* Several beacons (cfg->beacons.n > 0; core/README.md "Several beacons"): one
+ * frame, all configured beacons fitted jointly on each axis's chosen stage
+ * (stage selection sees the sum of the beacons). Returns the number k of
+ * measurements written to out[0..k): 0 while averaging (every
+ * cfg->windows_averaged frames k = cfg->beacons.n, out[b] for table entry b, in
+ * table order), each with its beacon_id, its own status (NO_SIGNAL_X/Y from its
+ * own SNR, SWITCHING when the window's guard comb tripped, FREQ_UNLOCKED, SAT_X/Y
+ * and the frame-level bits shared), amplitudes, angles, sigma, SNR and tracked
+ * freq_hz; seq increments per measurement. With cfg->beacons.n == 0 it is
+ * orvs_process_frame (k = 0 or 1, out[0] bit-identical, beacon_id 0). A bad
+ * config gives one BAD_INPUT measurement (k = 1), as orvs_process_frame. out
+ * must hold ORVS_MB_MAX measurements. Never writes NaN/Inf. */
+int orvs_process_frame_beacons(const orvs_config_t *cfg, const orvs_caltable_t *table,
+                               orvs_state_t *st, const orvs_frame_t *f,
+                               orvs_measurement_t out[ORVS_MB_MAX]);
 
 /* Nominal lens model, used when uncalibrated: tan(angle) = xm * L/2 / f. */
 float orvs_nominal_angle(const orvs_config_t *cfg, float ratio);

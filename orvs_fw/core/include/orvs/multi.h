@@ -8,8 +8,7 @@
 #include <stdint.h>
 #include "orvs/demod.h"
 #include "orvs/frame.h"
-
-#define ORVS_MB_MAX 4  /* beacons fitted jointly at most */
+#include "orvs/config.h"  /* ORVS_MB_MAX */
 
 /* Joint lock-in of n_beacons (1..ORVS_MB_MAX) beacons at freqs_hz[] over all the
  * pair's samples (the whole window, each sample at its true time): per channel

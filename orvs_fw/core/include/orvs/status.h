@@ -16,7 +16,14 @@ enum orvs_status_bit {
     ORVS_ST_TABLE_CORRUPT = 1u << 6,  /* a table was offered and refused (CRC, version, fit) */
     ORVS_ST_OVERRUN       = 1u << 7,  /* samples missing or late: the frame is incomplete */
     ORVS_ST_BAD_INPUT     = 1u << 8,  /* malformed frame (channel out of range, too few samples) */
-    ORVS_ST_CLOCK_FALLBACK= 1u << 9   /* port: HSE failed, running from HSI (timing off spec) */
+    ORVS_ST_CLOCK_FALLBACK= 1u << 9,  /* port: HSE failed, running from HSI (timing off spec) */
+    /* several beacons (orvs_process_frame_beacons), per beacon; never set in the
+     * single-beacon mode: */
+    ORVS_ST_SWITCHING     = 1u << 10, /* a beacon switched on or off inside the window (the
+                                         guard comb tripped): this beacon's affected axes are
+                                         also NO_SIGNAL, so the mask below covers it */
+    ORVS_ST_FREQ_UNLOCKED = 1u << 11  /* this beacon's frequency not tracked yet: fitted at
+                                         the table's nominal (within its tol); informational */
 };
 
 /* Bits that make the angles unusable. UNCALIBRATED and CLOCK_FALLBACK do not:

@@ -50,7 +50,7 @@ def run_bench(
     if fast_cnc:
         cfg.bench.feed_mm_min, cfg.bench.accel_mm_s2 = 20000.0, 2000.0
         cnc = {110: 20000.0, 111: 20000.0, 120: 2000.0, 121: 2000.0}
-    plan = make_plan(cfg, nx, nx, 11.5, heldout)
+    plan = make_plan(cfg, nx, nx, None, heldout)
     with virtual_bench(faults=faults, cnc_settings=cnc, pulled=True) as bench:
         run_plan(plan, rec_path, bench, resume=False, home=False, unlock=True, progress=progress)
         s = fit_record(rec_path, out / "fit")
@@ -110,7 +110,7 @@ def run_bench(
         "uncalibrated_rms_deg": s.get("uncalibrated_truth", s["uncalibrated"])["rms_deg"],
         "uncalibrated_max_deg": s.get("uncalibrated_truth", s["uncalibrated"])["max_deg"],
         "bench_time_s": bench_time,
-        "estimate_s": estimate_s(make_plan(cfg, nx, nx, 11.5, 0)),
+        "estimate_s": estimate_s(make_plan(cfg, nx, nx, None, 0)),
         "samples_per_point": cfg.acquire.samples,
         "points": len(rec.points),
         "flagged": len(s["flagged"]),

@@ -191,9 +191,9 @@ def _plan_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--fov-deg",
         type=C.float_range(0.0, 60.0, lo_open=True, hi_open=True, unit="deg"),
-        default=11.5,
-        help="calibrated half FOV [deg] (default 11.5: the housing cuts at 12 deg "
-        "with a 0.5 deg soft edge)",
+        default=None,
+        help="calibrated half FOV [deg] (default: the board file's housing cut, "
+        "optics.fov_half_housing_deg, less a 0.5 deg soft edge)",
     )
     p.add_argument(
         "--heldout", type=C.int_range(0), default=12, help="held-out grid size (0: none)"

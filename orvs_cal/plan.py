@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from orvs import config
 from orvs.errors import OrvsError
 from orvs_cal.rig import Config, machine_target
 
@@ -94,11 +95,30 @@ def _serpentine(ax: np.ndarray, ay: np.ndarray) -> list[tuple[int, int]]:
     return order
 
 
+# The calibrated field stops this far inside the housing's cut: the housing's edge
+# vignettes the beam over about half a degree (thesis 6.2.1).
+EDGE_MARGIN_DEG = 0.5
+
+
+def default_fov_half_deg(frontend: str | Path | None = None) -> float:
+    """The calibrated half field of view [deg, both axes]: the board file's
+    ``optics.fov_half_housing_deg`` less :data:`EDGE_MARGIN_DEG`."""
+    doc = config.load_frontend(frontend)
+    return config.number(doc, "optics.fov_half_housing_deg") - EDGE_MARGIN_DEG
+
+
 def make_plan(
-    cfg: Config, nx: int = 25, ny: int = 25, fov_half_deg: float = 12.0, heldout_n: int = 12
+    cfg: Config,
+    nx: int = 25,
+    ny: int = 25,
+    fov_half_deg: float | None = None,
+    heldout_n: int = 12,
 ) -> Plan:
-    """Calibration grid nx x ny over +/-fov_half_deg (both axes), then a
-    heldout_n x heldout_n grid inset by half a calibration cell."""
+    """Calibration grid nx x ny over +/-fov_half_deg (both axes; default
+    :func:`default_fov_half_deg`), then a heldout_n x heldout_n grid inset by half a
+    calibration cell."""
+    if fov_half_deg is None:
+        fov_half_deg = default_fov_half_deg()
     if nx < 2 or ny < 2:
         raise OrvsError(f"grid must be at least 2 x 2, got {nx} x {ny}")
     if not 0 < fov_half_deg < 60:

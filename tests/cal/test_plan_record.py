@@ -115,3 +115,19 @@ def test_record_append_resume_and_damage(tmp_path: Path) -> None:
     swapped.write_text(lines[0] + lines[1] + json.dumps(d) + "\n")
     with pytest.raises(OrvsError, match=r"line 3: point 1 is not the plan's point 1"):
         record.read(swapped)
+
+
+def test_default_fov_comes_from_the_board_file(tmp_path) -> None:
+    """The calibrated half FOV has one home: the board's housing cut less the edge."""
+    from orvs import config
+    from orvs_cal.plan import EDGE_MARGIN_DEG, default_fov_half_deg
+
+    housing = config.number(config.load_frontend(), "optics.fov_half_housing_deg")
+    assert default_fov_half_deg() == pytest.approx(housing - EDGE_MARGIN_DEG)
+    assert make_plan(Config(), 3, 3).fov_half_rad == pytest.approx(
+        math.radians(housing - EDGE_MARGIN_DEG)
+    )
+    board = config.FRONTEND_TOML.read_text(encoding="utf-8")
+    moved = tmp_path / "frontend.toml"
+    moved.write_text(board.replace("fov_half_housing_deg = 12.0", "fov_half_housing_deg = 10.0"))
+    assert default_fov_half_deg(moved) == pytest.approx(10.0 - EDGE_MARGIN_DEG)

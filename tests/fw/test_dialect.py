@@ -30,7 +30,7 @@ def test_status_bits_and_plans_agree_with_the_core_headers() -> None:
     values must be the same."""
     mav = protocol.mavlink()
     status = _c_enum((INCLUDE / "status.h").read_text(), "ORVS_ST_")
-    assert len(status) == 10
+    assert len(status) == 12  # 10 + the several-beacon bits (dialect 2)
     for name, value in status.items():
         assert getattr(mav, name) == value, name
     cfg = (INCLUDE / "config.h").read_text()

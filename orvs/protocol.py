@@ -43,6 +43,14 @@ PARAM_MNT_ROLL = "ORVS_MNT_ROLL"  # mounting R_BS (sensor to body), ZYX Euler [d
 PARAM_MNT_PITCH = "ORVS_MNT_PITCH"
 PARAM_MNT_YAW = "ORVS_MNT_YAW"
 PARAM_LT_TAN = "ORVS_LT_TAN"  # LANDING_TARGET angles: 0 radians (ArduPilot), 1 tangents (PX4)
+# The beacon table (orvs_fw/README.md "Several beacons"): entries staged, switched
+# whole when ORVS_BCN_N is written; PARAM_BCN_ID[k] / PARAM_BCN_HZ[k] of entry k + 1.
+PARAM_BCN_N = "ORVS_BCN_N"  # beacons in the table, 0 = the one-beacon path (id 0)
+PARAM_BCN_ID = tuple(f"ORVS_BCN{k}_ID" for k in range(1, 5))  # ids 1..255
+PARAM_BCN_HZ = tuple(f"ORVS_BCN{k}_HZ" for k in range(1, 5))  # nominal frequencies [Hz]
+PARAM_BCN_TOL = "ORVS_BCN_TOL"  # the beacons' clock tolerance, fraction
+PARAM_BCN_BASE_M = "ORVS_BCN_BASE_M"  # surveyed baseline of entries 1 and 2 [m], 0 = none
+PARAM_LT_BCN = "ORVS_LT_BCN"  # LANDING_TARGET: 0 midpoint of entries 1 and 2, k entry k
 PARAMS = (
     PARAM_ESTIMATOR,
     PARAM_PLAN,
@@ -54,6 +62,11 @@ PARAMS = (
     PARAM_MNT_PITCH,
     PARAM_MNT_YAW,
     PARAM_LT_TAN,
+    PARAM_BCN_N,
+    *(p for k in range(4) for p in (PARAM_BCN_ID[k], PARAM_BCN_HZ[k])),
+    PARAM_BCN_TOL,
+    PARAM_BCN_BASE_M,
+    PARAM_LT_BCN,
 )
 
 # The sensor's default MAVLink identity (orvs_app_init): system 1, MAV_COMP_ID_PERIPHERAL.

@@ -2,9 +2,11 @@
  * calibration table service over MAVLink (see include/orvs_app/app.h). */
 #include "orvs_app/app.h"
 
+#include <math.h>
 #include <string.h>
 
 #include "orvs/status.h"
+#include "orvs_app_plan.h" /* generated: ORVS_APP_BEACON_DIVISORS */
 
 #define PARAM_ID_LEN 16u
 #define TABLE_CHUNK 200u
@@ -18,13 +20,25 @@
 #define AVG_MAX 50.0f
 #define MNT_MAX_DEG 180.0f       /* roll, yaw */
 #define MNT_PITCH_MAX_DEG 90.0f  /* ZYX Euler pitch */
-
+#define BCN_ID_MAX 255.0f        /* beacon ids 1..255 (0: the one-beacon path's) */
+/* Longest surveyed baseline: the pair must fit the field of view at useful
+ * heights, so anything near a kilometre is a typing error (cm for m). */
+#define BCN_BASE_MAX_M 1000.0f
 /* A char array, not pointers: read-only data with no relocations, so the app has no
  * writable static at all (tests/fw/test_dialect.py checks the symbols). */
 static const char k_param_names[ORVS_APP_P_COUNT][PARAM_ID_LEN + 1u] = {
     "ORVS_ESTIMATOR", "ORVS_PLAN", "ORVS_OUT_RATE", "ORVS_AVG", "ORVS_LT_EN", "ORVS_RAW_EN",
     "ORVS_MNT_ROLL", "ORVS_MNT_PITCH", "ORVS_MNT_YAW", "ORVS_LT_TAN",
+    "ORVS_BCN_N", "ORVS_BCN1_ID", "ORVS_BCN1_HZ", "ORVS_BCN2_ID", "ORVS_BCN2_HZ",
+    "ORVS_BCN3_ID", "ORVS_BCN3_HZ", "ORVS_BCN4_ID", "ORVS_BCN4_HZ", "ORVS_BCN_TOL",
+    "ORVS_BCN_BASE_M", "ORVS_LT_BCN",
 };
+
+/* Table entry k's parameters: ORVS_BCN1_ID + 2k (id), + 2k + 1 (frequency). */
+#define BCN_ID_PARAM(k) ((unsigned)ORVS_APP_P_BCN1_ID + 2u * (unsigned)(k))
+#define BCN_HZ_PARAM(k) ((unsigned)ORVS_APP_P_BCN1_HZ + 2u * (unsigned)(k))
+_Static_assert(ORVS_APP_P_BCN4_HZ == ORVS_APP_P_BCN1_ID + 2 * ORVS_MB_MAX - 1,
+               "one id and one frequency parameter per table entry");
 
 /* ---- output ------------------------------------------------------------ */
 
@@ -68,7 +82,42 @@ static int is_int_in(float v, float lo, float hi)
     return (float)(int32_t)v == v;
 }
 
-static int param_valid(unsigned i, float v)
+/* Stage the beacon table of the parameters into cfg: entries 1..n (n = v for
+ * ORVS_BCN_N), every entry beyond n cleared so the core's table is canonical. */
+static void table_from_params(const orvs_app_t *app, float n, orvs_config_t *cfg)
+{
+    orvs_beacon_table_t *t = &cfg->beacons;
+    memset(t, 0, sizeof *t);
+    t->n = (uint8_t)n;
+    for (unsigned k = 0; k < t->n && k < ORVS_MB_MAX; k++) {
+        t->id[k] = (uint8_t)app->params[BCN_ID_PARAM(k)];
+        t->freq_hz[k] = app->params[BCN_HZ_PARAM(k)];
+    }
+    t->tol = app->params[ORVS_APP_P_BCN_TOL];
+}
+
+/* A staged entry's frequency or the tolerance is range-checked as the core checks
+ * a table (orvs_config_check; its limits have one home, the core): a one-entry
+ * table of it must pass. Relations between entries (distinct ids, resolvable
+ * frequencies) are checked when ORVS_BCN_N switches the whole table. */
+static int entry_valid(const orvs_app_t *app, unsigned i, float v)
+{
+    if (!isfinite(v)) {
+        return 0;
+    }
+    orvs_config_t cfg = app->cfg;
+    cfg.plan = (uint8_t)ORVS_PLAN_SIMULTANEOUS; /* what a table needs, checked at the switch */
+    cfg.estimator = (uint8_t)ORVS_EST_LOCKIN;
+    orvs_beacon_table_t *t = &cfg.beacons;
+    memset(t, 0, sizeof *t);
+    t->n = 1;
+    t->id[0] = 1;
+    t->freq_hz[0] = i == ORVS_APP_P_BCN_TOL ? app->params[ORVS_APP_P_BCN1_HZ] : v;
+    t->tol = i == ORVS_APP_P_BCN_TOL ? v : app->params[ORVS_APP_P_BCN_TOL];
+    return orvs_config_check(&cfg) == ORVS_CFG_OK;
+}
+
+static int param_valid(const orvs_app_t *app, unsigned i, float v)
 {
     switch (i) {
     case ORVS_APP_P_ESTIMATOR: return is_int_in(v, 0.0f, (float)(ORVS_EST_COUNT - 1));
@@ -82,6 +131,18 @@ static int param_valid(unsigned i, float v)
     case ORVS_APP_P_MNT_ROLL:
     case ORVS_APP_P_MNT_YAW: return v >= -MNT_MAX_DEG && v <= MNT_MAX_DEG;
     case ORVS_APP_P_MNT_PITCH: return v >= -MNT_PITCH_MAX_DEG && v <= MNT_PITCH_MAX_DEG;
+    case ORVS_APP_P_BCN_N:
+    case ORVS_APP_P_LT_BCN: return is_int_in(v, 0.0f, (float)ORVS_MB_MAX);
+    case ORVS_APP_P_BCN1_ID:
+    case ORVS_APP_P_BCN2_ID:
+    case ORVS_APP_P_BCN3_ID:
+    case ORVS_APP_P_BCN4_ID: return is_int_in(v, 1.0f, BCN_ID_MAX);
+    case ORVS_APP_P_BCN1_HZ:
+    case ORVS_APP_P_BCN2_HZ:
+    case ORVS_APP_P_BCN3_HZ:
+    case ORVS_APP_P_BCN4_HZ:
+    case ORVS_APP_P_BCN_TOL: return entry_valid(app, i, v);
+    case ORVS_APP_P_BCN_BASE_M: return v >= 0.0f && v <= BCN_BASE_MAX_M;
     default: return 0;
     }
 }
@@ -102,7 +163,7 @@ static void core_restart(orvs_app_t *app)
 /* Apply parameter i = v. 0 ok, -2 out of range (nothing changed). */
 static int param_apply(orvs_app_t *app, unsigned i, float v)
 {
-    if (!param_valid(i, v)) {
+    if (!param_valid(app, i, v)) {
         return -2;
     }
     orvs_config_t cfg = app->cfg;
@@ -110,6 +171,8 @@ static int param_apply(orvs_app_t *app, unsigned i, float v)
     case ORVS_APP_P_ESTIMATOR: cfg.estimator = (uint8_t)v; break;
     case ORVS_APP_P_PLAN: cfg.plan = (uint8_t)v; break;
     case ORVS_APP_P_AVG: cfg.windows_averaged = (uint8_t)v; break;
+    /* the staged entries become the core's table, whole, or not at all */
+    case ORVS_APP_P_BCN_N: table_from_params(app, v, &cfg); break;
     default: break;
     }
     if (memcmp(&cfg, &app->cfg, sizeof cfg) != 0) {
@@ -464,30 +527,138 @@ static void send_measurement(orvs_app_t *app, const orvs_measurement_t *m)
     w.estimator = m->estimator;
     w.plan = m->plan;
     w.windows = m->windows;
-    w.beacon_id = 0u; /* the one-beacon path's id (dialect 2 extension; 0 = the only beacon) */
+    w.beacon_id = m->beacon_id; /* dialect 2 extension: the table's id, 0 on the one-beacon path */
     mavlink_msg_orvs_measurement_encode_status(app->sysid, app->compid, &app->tx_status,
                                                &app->tx_msg, &w);
     send_msg(app);
     app->n.measurements++;
 }
 
-static void send_landing_target(orvs_app_t *app, const orvs_measurement_t *m)
+static uint8_t lt_mode(const orvs_app_t *app)
+{
+    return app->params[ORVS_APP_P_LT_TAN] > 0.5f ? ORVS_LT_TANGENT : ORVS_LT_RADIANS;
+}
+
+static int meas_valid(const orvs_measurement_t *m)
+{
+    return m != NULL && (m->status & ORVS_ST_INVALID_MASK) == 0u;
+}
+
+/* The body-frame unit direction of a measurement under the mounting: the
+ * autopilots' tangents (orvs_los_landing_target, x = v_By / v_Bz, y = -v_Bx / v_Bz)
+ * give v_B ~ (-y, x, 1). 0, or -1 when not below the body. */
+static int body_unit(const orvs_app_t *app, const orvs_measurement_t *m, float v[3])
+{
+    float x, y;
+    if (orvs_los_landing_target(app->r_bs, m->angle_x, m->angle_y, ORVS_LT_TANGENT, &x, &y) != 0) {
+        return -1;
+    }
+    float n = sqrtf(x * x + y * y + 1.0f);
+    v[0] = -y / n;
+    v[1] = x / n;
+    v[2] = 1.0f / n;
+    return 0;
+}
+
+/* LANDING_TARGET angles of a body-frame direction v_B. orvs_los_landing_target maps
+ * the sensor's boresight (angles 0, 0: u_S = (0, 0, 1)) through a matrix whose
+ * third column is v_B, so the one mapping and its representability check serve a
+ * direction the app formed itself (the pair's midpoint). */
+static int lt_of_body(const orvs_app_t *app, const float v[3], float *lx, float *ly)
+{
+    const float m[9] = {0.0f, 0.0f, v[0], 0.0f, 0.0f, v[1], 0.0f, 0.0f, v[2]};
+    return orvs_los_landing_target(m, 0.0f, 0.0f, lt_mode(app), lx, ly);
+}
+
+static void pack_landing_target(orvs_app_t *app, uint64_t t_us, float lx, float ly, float dist)
 {
     static const float q_identity[4] = {1.0f, 0.0f, 0.0f, 0.0f};
-    /* The autopilots' camera convention through the mounting (orvs/los.h), radians
-     * or PX4's tangents (ORVS_LT_TAN); distance and size unknown (0);
-     * position_valid 0. A direction not below the body is not sent. */
+    /* MAV_FRAME_BODY_FRD, position_valid 0 (angles, not a position): ArduPilot then
+     * ignores x/y/z/q and uses distance as the slant range along the line of sight;
+     * PX4 reads only angle_x/angle_y/size (orvs_fw/README.md "Autopilot setup"). */
+    mavlink_msg_landing_target_pack_status(app->sysid, app->compid, &app->tx_status,
+                                           &app->tx_msg, t_us, 0, MAV_FRAME_BODY_FRD, lx, ly,
+                                           dist, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, q_identity,
+                                           LANDING_TARGET_TYPE_LIGHT_BEACON, 0);
+    send_msg(app);
+}
+
+/* The one-beacon path, and a table beacon sent alone: its direction, distance
+ * dist (0 = unknown). */
+static void send_landing_target(orvs_app_t *app, const orvs_measurement_t *m, float dist)
+{
     float lx, ly;
-    uint8_t mode = app->params[ORVS_APP_P_LT_TAN] > 0.5f ? ORVS_LT_TANGENT : ORVS_LT_RADIANS;
-    if (orvs_los_landing_target(app->r_bs, m->angle_x, m->angle_y, mode, &lx, &ly) != 0) {
+    if (orvs_los_landing_target(app->r_bs, m->angle_x, m->angle_y, lt_mode(app), &lx, &ly) != 0) {
         app->n.lt_unrepresentable++;
         return;
     }
-    mavlink_msg_landing_target_pack_status(app->sysid, app->compid, &app->tx_status,
-                                           &app->tx_msg, m->t_us, 0, MAV_FRAME_BODY_FRD, lx, ly,
-                                           0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, q_identity,
-                                           LANDING_TARGET_TYPE_LIGHT_BEACON, 0);
-    send_msg(app);
+    pack_landing_target(app, m->t_us, lx, ly, dist);
+}
+
+/* The output's measurement of table entry k (matched by id), NULL if none. */
+static const orvs_measurement_t *of_entry(const orvs_app_t *app, int n, unsigned k)
+{
+    if (k >= app->cfg.beacons.n) {
+        return NULL;
+    }
+    for (int j = 0; j < n; j++) {
+        if (app->meas[j].beacon_id == app->cfg.beacons.id[k]) {
+            return &app->meas[j];
+        }
+    }
+    return NULL;
+}
+
+/* One LANDING_TARGET per output of a beacon table (one target for the autopilot,
+ * never one per beacon: ArduPilot and PX4 each track a single target).
+ *   - The pair (entries 1 and 2) both valid with ORVS_BCN_BASE_M > 0: distance d
+ *     to the pair's midpoint from their separation (orvs_los_pair_distance).
+ *   - ORVS_LT_BCN 0: the pair's midpoint direction (the normalised bisector of the
+ *     two body-frame directions), distance d; nothing when either is not valid
+ *     (sending the one left would move the target by half the baseline).
+ *   - ORVS_LT_BCN k: entry k's direction whenever it is valid; distance to it,
+ *     sqrt(d^2 + (baseline/2)^2), when k is 1 or 2 and the pair is valid, else 0. */
+static void send_landing_target_table(orvs_app_t *app, int n)
+{
+    const orvs_measurement_t *p0 = of_entry(app, n, 0), *p1 = of_entry(app, n, 1);
+    const float base = app->params[ORVS_APP_P_BCN_BASE_M];
+    const int pair = meas_valid(p0) && meas_valid(p1);
+    float d = 0.0f;
+    if (pair && base > 0.0f) {
+        d = orvs_los_pair_distance(p0->angle_x, p0->angle_y, p1->angle_x, p1->angle_y, base);
+    }
+    unsigned which = (unsigned)app->params[ORVS_APP_P_LT_BCN];
+    if (which == 0u && app->cfg.beacons.n < 2u) {
+        which = 1u; /* a one-entry table has no pair: its beacon */
+    }
+    if (which == 0u) {
+        float v0[3], v1[3], lx, ly;
+        if (!pair) {
+            app->n.lt_no_target++;
+            return;
+        }
+        if (body_unit(app, p0, v0) != 0 || body_unit(app, p1, v1) != 0) {
+            app->n.lt_unrepresentable++;
+            return;
+        }
+        const float mid[3] = {v0[0] + v1[0], v0[1] + v1[1], v0[2] + v1[2]};
+        if (lt_of_body(app, mid, &lx, &ly) != 0) {
+            app->n.lt_unrepresentable++;
+            return;
+        }
+        pack_landing_target(app, p0->t_us, lx, ly, d);
+        return;
+    }
+    const orvs_measurement_t *m = of_entry(app, n, which - 1u);
+    if (!meas_valid(m)) {
+        app->n.lt_no_target++;
+        return;
+    }
+    float dist = 0.0f;
+    if (which <= 2u && d > 0.0f) {
+        dist = sqrtf(d * d + 0.25f * base * base); /* on the bisector plane: exact */
+    }
+    send_landing_target(app, m, dist);
 }
 
 /* The frame's samples in chunks of evenly spaced samples (a chunk never spans a
@@ -547,6 +718,36 @@ static int out_due(orvs_app_t *app, uint64_t t_us)
     return 1;
 }
 
+/* One output: its measurements and LANDING_TARGET. Not inlined into
+ * orvs_app_on_frame, so its message buffers are not on the stack while the core
+ * runs (orvs_app_on_frame -> orvs_process_frame_beacons is the image's deepest
+ * chain: `make arm` prints it). */
+__attribute__((noinline)) static void send_output(orvs_app_t *app, int n)
+{
+    for (int k = 0; k < n; k++) {
+        app->meas[k].status |= app->sticky_status;
+    }
+    /* ORVS_OUT_RATE limits outputs, so each beacon gets up to that rate and the
+     * measurements of one output (the pair LANDING_TARGET needs) go together */
+    if (!out_due(app, app->meas[0].t_us)) {
+        return;
+    }
+    app->rate_meas++;
+    for (int k = 0; k < n; k++) {
+        send_measurement(app, &app->meas[k]);
+    }
+    if (app->params[ORVS_APP_P_LT_EN] <= 0.5f) {
+        return;
+    }
+    if (app->cfg.beacons.n == 0u) {
+        if (meas_valid(&app->meas[0])) {
+            send_landing_target(app, &app->meas[0], 0.0f); /* one beacon: no distance */
+        }
+    } else {
+        send_landing_target_table(app, n);
+    }
+}
+
 void orvs_app_on_frame(orvs_app_t *app, const orvs_frame_t *f)
 {
     app->n.frames++;
@@ -561,21 +762,18 @@ void orvs_app_on_frame(orvs_app_t *app, const orvs_frame_t *f)
     if (app->params[ORVS_APP_P_RAW_EN] > 0.5f) {
         send_raw(app, f);
     }
-    orvs_measurement_t m;
-    if (!orvs_process_frame(&app->cfg, app->table_valid ? &app->table : NULL, &app->core, f, &m)) {
+    /* one measurement per beacon of the table (one, id 0, without a table), all of
+     * the same frames: an output */
+    int n = orvs_process_frame_beacons(&app->cfg, app->table_valid ? &app->table : NULL,
+                                       &app->core, f, app->meas);
+    if (n <= 0) {
         return;
     }
-    m.status |= app->sticky_status;
-    if (!out_due(app, m.t_us)) {
-        return;
+    if (n > ORVS_MB_MAX) {
+        n = ORVS_MB_MAX;
     }
-    app->rate_meas++;
-    send_measurement(app, &m);
-    if (app->params[ORVS_APP_P_LT_EN] > 0.5f && (m.status & ORVS_ST_INVALID_MASK) == 0u) {
-        send_landing_target(app, &m);
-    }
+    send_output(app, n);
 }
-
 /* ---- periodic ------------------------------------------------------------ */
 
 void orvs_app_send_status(orvs_app_t *app, uint64_t now_us)
@@ -657,8 +855,41 @@ void orvs_app_init(orvs_app_t *app, const orvs_app_io_t *io, const uint8_t *stor
     app->params[ORVS_APP_P_MNT_PITCH] = 0.0f;
     app->params[ORVS_APP_P_MNT_YAW] = 0.0f;
     app->params[ORVS_APP_P_LT_TAN] = 0.0f;
+    /* the beacon table: the core's default (n = 0, the one-beacon path, its
+     * tolerance the board's) and its entries staged at ids 1..4 and the board's
+     * frequency plan at the core plan's conversion period */
+    const orvs_beacon_table_t *bt = &app->cfg.beacons;
+    app->params[ORVS_APP_P_BCN_N] = (float)bt->n;
+    for (unsigned k = 0; k < ORVS_MB_MAX; k++) {
+        app->params[BCN_ID_PARAM(k)] = (float)(k + 1u);
+    }
+    app->params[ORVS_APP_P_BCN_TOL] = bt->tol;
+    orvs_app_beacon_defaults(app, 0u);
+    app->params[ORVS_APP_P_BCN_BASE_M] = 0.0f;
+    app->params[ORVS_APP_P_LT_BCN] = 0.0f;
     orvs_los_mount_rpy_deg(0.0f, 0.0f, 0.0f, app->r_bs);
     load_stored(app, stored_table, stored_len);
+}
+
+void orvs_app_beacon_defaults(orvs_app_t *app, uint32_t conv_period_ns)
+{
+    static const uint32_t divisors[] = ORVS_APP_BEACON_DIVISORS;
+    _Static_assert(sizeof divisors / sizeof divisors[0] == ORVS_MB_MAX,
+                   "one divisor per beacon-table entry");
+    /* the simultaneous plan's round-robin: its channels and, unless the port says
+     * otherwise, its conversion period */
+    orvs_config_t cfg = app->cfg;
+    cfg.plan = (uint8_t)ORVS_PLAN_SIMULTANEOUS;
+    cfg.beacons.n = 0u;
+    orvs_plan_state_t ps;
+    orvs_segment_t seg;
+    orvs_plan_init(&ps);
+    orvs_plan_begin(&cfg, &ps, &seg);
+    uint32_t period = conv_period_ns != 0u ? conv_period_ns : seg.period_ns;
+    for (unsigned k = 0; k < ORVS_MB_MAX; k++) {
+        /* fs_ch / M = 1e9 / (period x channels x M); the product is < 2^32 */
+        app->params[BCN_HZ_PARAM(k)] = 1e9f / (float)(period * seg.nch * divisors[k]);
+    }
 }
 
 void orvs_app_plan_begin(orvs_app_t *app, orvs_segment_t *seg)

@@ -29,6 +29,7 @@
 #include "orvs/frame.h"
 #include "orvs/los.h"
 #include "orvs/measure.h"
+#include "orvs/multi.h"
 #include "orvs/plan.h"
 /* The dialect's ORVS_STATUS_FLAGS and ORVS_PLAN enums repeat the core's status.h and
  * config.h entries under the same names and values (tests/fw checks they agree);
@@ -67,6 +68,24 @@ typedef enum {
     ORVS_APP_P_MNT_PITCH,     /* ORVS_MNT_PITCH [deg]: R_BS pitch (-90..90) */
     ORVS_APP_P_MNT_YAW,       /* ORVS_MNT_YAW [deg]: R_BS yaw */
     ORVS_APP_P_LT_TAN,        /* ORVS_LT_TAN: LANDING_TARGET angle_x/angle_y 0 = radians (ArduPilot), 1 = tangents (PX4) */
+    /* The beacon table (issue 14; orvs_fw/README.md "Several beacons"). The entries
+     * (ids, frequencies, tolerance) are staged: the table the core runs changes only
+     * when ORVS_BCN_N is written, and then as a whole, checked by orvs_config_check
+     * (refused: the old table keeps running and ORVS_BCN_N keeps its value). */
+    ORVS_APP_P_BCN_N,         /* ORVS_BCN_N: beacons in the table, 0 = one beacon at ORVS_BOARD_BEACON_HZ, id 0 */
+    ORVS_APP_P_BCN1_ID,       /* ORVS_BCNk_ID: table entry k's beacon id (1..255, the survey's) */
+    ORVS_APP_P_BCN1_HZ,       /* ORVS_BCNk_HZ [Hz]: its nominal square-wave frequency */
+    ORVS_APP_P_BCN2_ID,
+    ORVS_APP_P_BCN2_HZ,
+    ORVS_APP_P_BCN3_ID,
+    ORVS_APP_P_BCN3_HZ,
+    ORVS_APP_P_BCN4_ID,
+    ORVS_APP_P_BCN4_HZ,
+    ORVS_APP_P_BCN_TOL,       /* ORVS_BCN_TOL: the beacons' frequency tolerance, fraction */
+    ORVS_APP_P_BCN_BASE_M,    /* ORVS_BCN_BASE_M [m]: surveyed baseline between table entries 1 and 2
+                                 (0 = not surveyed: LANDING_TARGET distance 0); applies at once */
+    ORVS_APP_P_LT_BCN,        /* ORVS_LT_BCN: which direction LANDING_TARGET carries with a table:
+                                 0 = midpoint of entries 1 and 2, k = entry k; applies at once */
     ORVS_APP_P_COUNT
 } orvs_app_param_t;
 
@@ -88,6 +107,9 @@ typedef struct {
     uint32_t rx_signed_refused; /* signed MAVLink 2 frames (no key: refused, in rx_refused too) */
     uint32_t lt_unrepresentable; /* valid measurements whose direction under the mounting is
                                     not below the body: no LANDING_TARGET sent */
+    uint32_t lt_no_target;       /* outputs of a beacon table without a LANDING_TARGET: the
+                                    ORVS_LT_BCN beacon (or, for the midpoint, one of the
+                                    pair) not valid in that output */
 } orvs_app_counters_t;
 
 typedef struct {
@@ -109,6 +131,8 @@ typedef struct {
     float params[ORVS_APP_P_COUNT]; /* current parameter values */
     float r_bs[9];                  /* mounting (sensor to body, row-major) from ORVS_MNT_* */
     orvs_state_t core;              /* core state across frames */
+    orvs_measurement_t meas[ORVS_MB_MAX]; /* one output's measurements, one per beacon (here, not on
+                                             the stack: the MCU's stack budget is tight) */
     /* calibration table: the active copy (what the core looks up) and the upload buffer */
     orvs_caltable_t table;
     uint8_t table_valid;
@@ -140,6 +164,14 @@ typedef struct {
  * table_state ORVS_TABLE_REFUSED. io must outlive app. */
 void orvs_app_init(orvs_app_t *app, const orvs_app_io_t *io, const uint8_t *stored_table,
                    uint32_t stored_len);
+
+/* Stage the beacon table's frequency defaults (ORVS_BCN1_HZ .. ORVS_BCN4_HZ) at
+ * the board's plan (hardware/frontend.toml [beacon_plans]: fs_ch / M, locked to
+ * the sampling) for a conversion period [ns]; 0 = the core plan's own (1e9 /
+ * adc_rate_sps, what the host port and the simulations sample at). orvs_app_init
+ * calls it with 0; a port whose timer rounds the period (the STM32F4: 10750 ns)
+ * calls it with its own after init. Staged only: the running table is unchanged. */
+void orvs_app_beacon_defaults(orvs_app_t *app, uint32_t conv_period_ns);
 
 /* Acquisition plan for the next frame (wraps orvs_plan_begin / orvs_plan_next with
  * the app's configuration and the core's plan state). */

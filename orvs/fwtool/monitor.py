@@ -1,8 +1,9 @@
 """`orvs fw monitor PORT`: the sensor live, from a serial port or a pty (the host
 port's ``orvs_host --pty``, the virtual sensor).
 
-Shows measurement rate, angles [deg], SNR, stage per axis, status bits and the
-sensor's health (ORVS_STATUS: table state, overruns, load) in a plain-ANSI view
+Shows measurement rate, the beacon id, angles [deg], SNR, stage per axis, status
+bits (with a beacon table, ORVS_BCN_N > 0: one line per beacon id, its last
+measurement) and the sensor's health (ORVS_STATUS: table state, overruns, load) in a plain-ANSI view
 refreshed four times a second; ``--count N`` (or ``--once``) stops after N
 measurements and prints the view once (``--json`` as JSON) for scripts.
 ``--set NAME=VALUE`` sets parameters through the standard PARAM_SET / PARAM_VALUE
@@ -81,6 +82,9 @@ class View:
 
     measurements: int = 0
     last: dict[str, Any] | None = None
+    # the last measurement of each beacon id (ORVS_MEASUREMENT.beacon_id: 0 on the
+    # one-beacon path, the table's ids with ORVS_BCN_N > 0)
+    beacons: dict[int, dict[str, Any]] = field(default_factory=dict)
     status: dict[str, Any] | None = None
     texts: deque[str] = field(default_factory=lambda: deque(maxlen=3))
     params: dict[str, float] = field(default_factory=dict)
@@ -103,6 +107,7 @@ class View:
             "sensor_meas_rate_hz": s.get("meas_rate_hz"),
             "time_usec": m.get("time_usec"),
             "seq": m.get("seq"),
+            "beacon_id": m.get("beacon_id"),
             "angle_x_deg": math.degrees(m["angle_x"]) if m else None,
             "angle_y_deg": math.degrees(m["angle_y"]) if m else None,
             "sigma_x_deg": math.degrees(m["sigma_x"]) if m else None,
@@ -122,7 +127,23 @@ class View:
             "load_percent": s.get("load"),
             "params": dict(self.params),
             "texts": list(self.texts),
+            "beacons": {str(k): _beacon_view(b) for k, b in sorted(self.beacons.items())},
         }
+
+
+def _beacon_view(m: dict[str, Any]) -> dict[str, Any]:
+    """One beacon's last measurement: angles and sigma [deg], SNR [dB], status."""
+    return {
+        "seq": m.get("seq"),
+        "angle_x_deg": math.degrees(m["angle_x"]),
+        "angle_y_deg": math.degrees(m["angle_y"]),
+        "sigma_x_deg": math.degrees(m["sigma_x"]),
+        "sigma_y_deg": math.degrees(m["sigma_y"]),
+        "snr_x_db": snr_db(m.get("snr_x")),
+        "snr_y_db": snr_db(m.get("snr_y")),
+        "freq_hz": m.get("freq_hz"),
+        "status_bits": status_names(m.get("status", 0)),
+    }
 
 
 def snr_db(snr: float | None) -> float | None:
@@ -163,11 +184,25 @@ def render(v: View, port: str) -> str:
     lines = [
         f"ORVS monitor  {port}   packets {s['packets']}   measurements {s['measurements']}",
         f"rate       {s['rate_hz']:7.1f} Hz received   sensor {f(s['sensor_meas_rate_hz'], '.1f')} Hz",
-        f"angle x    {f(s['angle_x_deg'], '+9.4f')} deg  +/- {f(s['sigma_x_deg'], '.4f')}   "
-        f"SNR {db(s['snr_x_db'])}   stage {f(s['stage_x'], 'd')}",
-        f"angle y    {f(s['angle_y_deg'], '+9.4f')} deg  +/- {f(s['sigma_y_deg'], '.4f')}   "
-        f"SNR {db(s['snr_y_db'])}   stage {f(s['stage_y'], 'd')}",
-        f"status     {' '.join(s['status_bits']) or 'OK'}",
+    ]
+    if len(s["beacons"]) <= 1:
+        lines += [
+            f"beacon     {f(s['beacon_id'], 'd')}",
+            f"angle x    {f(s['angle_x_deg'], '+9.4f')} deg  +/- {f(s['sigma_x_deg'], '.4f')}   "
+            f"SNR {db(s['snr_x_db'])}   stage {f(s['stage_x'], 'd')}",
+            f"angle y    {f(s['angle_y_deg'], '+9.4f')} deg  +/- {f(s['sigma_y_deg'], '.4f')}   "
+            f"SNR {db(s['snr_y_db'])}   stage {f(s['stage_y'], 'd')}",
+            f"status     {' '.join(s['status_bits']) or 'OK'}",
+        ]
+    else:  # a beacon table: one line per beacon id
+        for bid, b in s["beacons"].items():
+            lines.append(
+                f"beacon {int(bid):3d} x {b['angle_x_deg']:+8.4f} y {b['angle_y_deg']:+8.4f} deg "
+                f"+/- {max(b['sigma_x_deg'], b['sigma_y_deg']):.4f}  SNR {db(b['snr_x_db'])} "
+                f"{db(b['snr_y_db'])}  {f(b['freq_hz'], '.2f')} Hz  "
+                f"{' '.join(b['status_bits']) or 'OK'}"
+            )
+    lines += [
         f"sensor     table {s['table_state'] or '-'}   {' '.join(s['sensor_status_bits']) or 'OK'}   "
         f"overruns {f(s['overruns'], 'd')}   load {f(s['load_percent'], '.1f')} %",
     ]
@@ -225,6 +260,7 @@ def _handle(v: View, m: Any, rec: Recorder | None) -> None:
     if t == protocol.MEASUREMENT:
         v.measurements += 1
         v.last = m.to_dict()
+        v.beacons[int(v.last.get("beacon_id", 0))] = v.last
         v.arrivals.append(time.monotonic())
     elif t == protocol.STATUS:
         v.status = m.to_dict()

@@ -53,4 +53,10 @@ void orvs_adc_abort(orvs_frame_t *f);
 
 void orvs_adc_stats(orvs_adc_stats_t *out);
 
+/* The conversion period [ns] this source really samples at for a segment asking
+ * period_ns (after orvs_adc_init): the DMA path's timer rounds it up to whole ns
+ * steps (10750 ns for the 10638 ns of 94 ksps at 84 MHz); otherwise period_ns.
+ * The beacon table's frequency defaults are locked to it (orvs_app_beacon_defaults). */
+uint32_t orvs_adc_period_ns(uint32_t period_ns);
+
 #endif

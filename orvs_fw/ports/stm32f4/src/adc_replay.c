@@ -31,6 +31,11 @@ int orvs_replay_select(uint32_t k)
     return (int)orvs_replay_sets[k].plan;
 }
 
+uint32_t orvs_adc_period_ns(uint32_t period_ns)
+{
+    return period_ns; /* the replayed windows carry their own sample times */
+}
+
 void orvs_adc_init(const orvs_clock_t *clk)
 {
     (void)clk;

@@ -303,13 +303,25 @@ static uint32_t gcd_u32(uint32_t a, uint32_t b)
  * the DMA path the period is rounded up to a whole number of ns (at 84 MHz a
  * multiple of 21 ticks, 250 ns: 10750 ns for the 10638 ns asked), so the
  * samples' times are exactly uniform and the core's closed-form fit applies. */
+/* The DMA path's timer ticks for a period: rounded up to whole ns steps. */
+static uint32_t dma_ticks(uint32_t period_ns)
+{
+    uint32_t g = g_tim_hz / gcd_u32(g_tim_hz, 1000000000u);   /* ticks per whole ns step */
+    uint32_t ticks = (uint32_t)(((uint64_t)period_ns * g_tim_hz + 999999999u) / 1000000000u);
+    return (ticks + g - 1u) / g * g;
+}
+
+uint32_t orvs_adc_period_ns(uint32_t period_ns)
+{
+    if (!g_a.dma_ok || g_tim_hz == 0u) return period_ns;
+    return (uint32_t)((uint64_t)dma_ticks(period_ns) * 1000000000u / g_tim_hz);
+}
+
 static void start_timer(const orvs_segment_t *seg, orvs_frame_t *f)
 {
     uint32_t arr = (uint32_t)((uint64_t)seg->period_ns * g_tim_hz / 1000000000u);
     if (g_a.dma_ok) {
-        uint32_t g = g_tim_hz / gcd_u32(g_tim_hz, 1000000000u);   /* ticks per whole ns step */
-        uint32_t ticks = (uint32_t)(((uint64_t)seg->period_ns * g_tim_hz + 999999999u) / 1000000000u);
-        ticks = (ticks + g - 1u) / g * g;
+        uint32_t ticks = dma_ticks(seg->period_ns);
         arr = ticks;
         g_a.period_ns = (uint32_t)((uint64_t)ticks * 1000000000u / g_tim_hz);
         g_a.next_t_ns = ns_since_t0(orvs_cycles()) + g_a.period_ns;

@@ -79,6 +79,18 @@ static void leds(orvs_port_t *p, int overran)
     orvs_led(ORVS_LED_RED, overran || p->app.sticky_status != 0u);
 }
 
+/* The beacon table's frequency defaults locked to the board's real conversion
+ * period (timer-rounded: 10750 ns, fs_ch 23255.81 Hz), not the 10638 ns the plan
+ * asks for: a beacon is built to this sensor's rate (orvs_fw/README.md). Not
+ * inlined: its locals stay off main's frame, the root of the deepest stack chain. */
+__attribute__((noinline)) static void beacon_defaults(orvs_port_t *p)
+{
+    orvs_plan_state_t ps = p->app.core.plan;
+    orvs_segment_t seg;
+    orvs_plan_begin(&p->app.cfg, &ps, &seg);
+    orvs_app_beacon_defaults(&p->app, orvs_adc_period_ns(seg.period_ns));
+}
+
 static void report_boot(orvs_port_t *p, int watchdog_reset)
 {
     if (watchdog_reset) orvs_app_send_text(&p->app, MAV_SEVERITY_ERROR, "RESET BY WATCHDOG");
@@ -129,6 +141,7 @@ int main(void)
     report_boot(p, wdg_reset);
 
     orvs_adc_init(&p->clk);
+    beacon_defaults(p);
     uint32_t fault_after = 0;   /* QEMU test hook: fault deliberately after N frames */
     uint32_t linger_ms = 0;     /* QEMU test hook: keep serving the link after the windows */
 #ifdef ORVS_QEMU

@@ -183,13 +183,16 @@ int orvs_app_plan_next(orvs_app_t *app, const orvs_frame_t *f, orvs_segment_t *s
  * port calls it before starting the next frame, then orvs_app_on_frame. */
 void orvs_app_frame_acquired(orvs_app_t *app, const orvs_frame_t *f);
 
-/* Process one frame through orvs_process_frame; when a measurement results (and the
- * ORVS_OUT_RATE schedule allows) send ORVS_MEASUREMENT (sensor-frame angles) and,
- * with ORVS_LT_EN, the standard LANDING_TARGET in the autopilots' convention
- * (orvs_los_landing_target through the ORVS_MNT_* mounting: image x toward body
- * right, y toward body back; radians or, with ORVS_LT_TAN, tangents;
- * MAV_FRAME_BODY_FRD, position_valid 0); with ORVS_RAW_EN send the frame's samples
- * as ORVS_RAW_SAMPLES. */
+/* Process one frame through orvs_process_frame_beacons; when an output results
+ * (and the ORVS_OUT_RATE schedule allows) send its ORVS_MEASUREMENTs, one per
+ * beacon of the table with its beacon_id (one, id 0, without a table; sensor-frame
+ * angles) and, with ORVS_LT_EN, one standard LANDING_TARGET in the autopilots'
+ * convention (orvs_los_landing_target through the ORVS_MNT_* mounting: image x
+ * toward body right, y toward body back; radians or, with ORVS_LT_TAN, tangents;
+ * MAV_FRAME_BODY_FRD, position_valid 0): the one beacon, or with a table the
+ * pair's midpoint or entry ORVS_LT_BCN, with the distance from a surveyed pair
+ * (orvs_fw/README.md "Autopilot setup"); with ORVS_RAW_EN send the frame's
+ * samples as ORVS_RAW_SAMPLES. */
 void orvs_app_on_frame(orvs_app_t *app, const orvs_frame_t *f);
 
 /* MAVLink input bytes (any split). Handles PARAM_REQUEST_LIST / PARAM_REQUEST_READ /

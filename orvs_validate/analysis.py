@@ -100,6 +100,7 @@ class Samples:
     verdict: dict[str, ArrayF] = field(
         default_factory=dict
     )  # per-sample estimate, sd, bound (n, 2)
+    beacon_id: npt.NDArray[np.int64] | None = None  # surveyed id of each sample's beacon
 
 
 @dataclass
@@ -118,6 +119,8 @@ class Analysis:
     samples: Samples
     verdict: Verdict
     notes: list[str] = field(default_factory=list)
+    # surveyed beacon id -> measurements, valid, used (in the passes) and passes seen
+    per_beacon: dict[int, dict[str, int]] = field(default_factory=dict)
 
     def summary(self) -> dict[str, object]:
         """Everything but the per-sample arrays, JSON-ready."""
@@ -155,6 +158,7 @@ class Analysis:
             },
             "expected_deg": {"x_pitch": self.expected_deg[0], "y_roll": self.expected_deg[1]},
             "passes": [asdict(p) for p in self.passes],
+            "per_beacon": {str(k): v for k, v in self.per_beacon.items()},
             "notes": self.notes,
         }
 
@@ -294,6 +298,7 @@ def analyse(
     order = np.lexsort((bidx[idx], pid))
     idx, pid = idx[order], pid[order]
     bid = bidx[idx]
+    sids = np.array([b.id for b in survey.beacons], np.int64)
     run_id = pid * n_beacons + bid
     t = sensor.t[idx]
     q, p_ant = track.q[idx], track.p_ant[idx]
@@ -440,8 +445,19 @@ def analyse(
         p_ant=p_ant,
         rng=rng,
         verdict=verd_arrays,
+        beacon_id=sids[bid],
     )
+    per_beacon = {
+        int(sids[j]): {
+            "measurements": int(np.sum(bidx == j)),
+            "valid": int(np.sum(valid & (bidx == j))),
+            "used": int(np.sum(bid == j)),
+            "passes": len(np.unique(pid[bid == j])),
+        }
+        for j in range(n_beacons)
+    }
     return Analysis(
+        per_beacon=per_beacon,
         attitude_source=att.source,
         position_source=pos.source,
         alignment=alignment,

@@ -47,6 +47,8 @@ def test_loose_gps_says_so_and_stays_sound(fast):
     """COTS on one-way passes and thesis-grade GPS: the bias cannot be told
     from a GPS offset; the bound is loose but contains the truth."""
     for c in fast["cases"]:
+        if c["layout"] != "one":
+            continue  # several beacons tell the bias from the GPS: tests below
         if c["gps"] == "thesis" or (c["gps"] == "cots" and c["passes"] == "one-way"):
             assert not c["bias_separable"], c
             assert c["bound_deg"] >= c["true_max_error_deg"]
@@ -66,6 +68,98 @@ def test_bound_tracks_the_gps_grade(fast):
         slack = math.degrees(3 * prior / 40.0)
         assert c["bound_excess_deg"] >= 0.8 * slack - 0.05, c
         assert c["bound_excess_deg"] <= 1.6 * slack + 0.3, c
+
+
+def _several(fast):
+    return [c for c in fast["cases"] if c["layout"] != "one"]
+
+
+def test_several_beacon_cases_are_in_the_matrix(fast):
+    """Every layout with every grade, and the --json keys for them."""
+    sb = fast["several_beacons"]
+    assert {(c["layout"], c["gps"]) for c in _several(fast)} == {
+        (lay, g) for lay in matrix.LAYOUTS for g in matrix.GRADES
+    }
+    assert set(sb["by_layout_grade"]) == {
+        f"{lay}/{g}" for lay in matrix.LAYOUTS for g in matrix.GRADES
+    }
+    assert sb["n_cases"] == len(_several(fast))
+    for key, g in sb["by_layout_grade"].items():
+        lay, grade = key.split("/")
+        rs = [c for c in _several(fast) if c["layout"] == lay and c["gps"] == grade]
+        # the counts are the per-case flags, not a figure of their own
+        assert g["separable"] == sum(c["bias_separable"] for c in rs)
+        assert g["separable_axes"]["yaw"] == sum(c["bias_separable_axes"]["yaw"] for c in rs)
+        assert g["n_cases"] == len(rs) == g["covered"]
+
+
+def test_several_beacons_every_bound_contains_the_truth(fast):
+    """Coverage 100 % on the several-beacon cases, the bias interval and bound
+    checked on yaw too (every case reports it)."""
+    for c in _several(fast):
+        assert all(c["covered"].values()), c
+        assert "yaw" in c["recovered_bias_deg"], c
+    assert fast["several_beacons"]["bound_coverage"] == 1.0
+
+
+def test_several_beacons_truth_is_each_beacons_own(fast):
+    """The true error is looked up per used measurement of its own beacon (four
+    share an instant): the matched angle is the sample's, bit for bit."""
+    from orvs_validate.align import Alignment
+    from orvs_validate.analysis import analyse
+
+    case = next(c for c in matrix.cases(fast=True) if c.get("layout") == "square")
+    fl = matrix.flight(case)
+    a = analyse(fl["sensor"], fl["attitude"], fl["position"], fl["survey"],
+                Alignment(method="shared clock", offset_s=0.0, drift_ppm=0.0))  # fmt: skip
+    j = matrix.used_index(fl["sensor"], a.samples.t, a.samples.mx)
+    assert np.array_equal(fl["sensor"].angle_x[j], a.samples.mx)
+    assert np.array_equal(fl["sensor"].ids()[j], a.samples.beacon_id)
+    assert len(np.unique(a.samples.beacon_id)) == 4
+
+
+def test_several_beacons_yaw_recovered_with_any_gps(fast):
+    """A pair across the track or the square sees heading in every pass (issue
+    14: 0.007 deg per pass), whatever the GPS: yaw separable, recovered to a
+    tenth of a degree (injected up to 3 deg), its sigma neither absurdly tight
+    nor loose."""
+    for c in _several(fast):
+        assert c["bias_separable_axes"]["yaw"], c
+        assert abs(c["bias_error_deg"]["yaw"]) <= 0.1, c
+        assert 0.003 <= c["bias_sigma_deg"]["yaw"] <= 0.2, c
+        # with drift off the flight's bias is the injected one; with it on, the
+        # yaw wander (0.15 deg) averages to at most a few tenths
+        gap = abs(c["flight_bias_deg"]["yaw"] - c["injected_bias_deg"]["yaw"])
+        assert gap <= (0.5 if c["drift"] else 0.01), c
+
+
+def test_several_beacons_rtk_bias_tight(fast):
+    for c in _several(fast):
+        if c["gps"] == "rtk":
+            assert c["bias_separable"], c
+            assert 0.0 <= c["bound_excess_deg"] <= 0.3, c
+            for ax in ("roll", "pitch"):
+                assert abs(c["bias_error_deg"][ax]) <= 0.06, c
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 14 target not met yet: the joint fit's roll/pitch sigma without RTK is "
+    "4-60x the planner's (the fit helper's GPS error model is in progress)",
+)
+def test_several_beacons_bias_separable_without_rtk(fast):
+    """Issue 14's target in the matrix: the pair tells roll from the GPS with
+    COTS or thesis GPS, the square every axis; the one-beacon cases with the
+    same GPS never (checked above), so this is the layout's doing."""
+    for c in _several(fast):
+        if c["gps"] == "rtk":
+            continue
+        sep = c["bias_separable_axes"]
+        assert sep["roll"], c
+        if c["layout"] == "square":
+            assert c["bias_separable"] and sep["pitch"], c
+            for ax in ("roll", "pitch", "yaw"):
+                assert abs(c["bias_error_deg"][ax]) <= 0.1, c
 
 
 def test_bias_from_a_sensor_flight_is_in_the_bound(tmp_path):

@@ -12,6 +12,7 @@ accuracy outside (x-z plane: pitch, y-z plane: roll).
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
 import json
 import os
@@ -20,8 +21,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
-from orvs_validate.analysis import MODES, Analysis
+from orvs_validate.analysis import MODES, Analysis, Samples
 
 D = np.degrees
 GRID_ROWS = 8  # passes per grid page
@@ -74,16 +76,37 @@ def _diff_axes(
     ax.grid(alpha=0.3)
 
 
+def _broken(s: Samples, mode: str) -> Samples:
+    """The samples for drawing: with several beacons a pass holds one beacon's
+    samples after another's, so a NaN row goes between them (lines and bands
+    break there instead of jumping back to the next beacon's start)."""
+    if s.beacon_id is None or len(s.t) < 2:
+        return s
+    ins = np.flatnonzero((np.diff(s.beacon_id) != 0) & (np.diff(s.pass_id) == 0)) + 1
+    if not len(ins):
+        return s
+
+    def f(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.insert(x.astype(float), ins, np.nan)
+
+    (px, py), (gx, gy) = s.pred[mode], s.band[mode]
+    return dataclasses.replace(
+        s, t=f(s.t), pass_id=np.insert(s.pass_id, ins, s.pass_id[ins]), mx=f(s.mx), my=f(s.my),
+        sx=f(s.sx), sy=f(s.sy), pred={mode: (f(px), f(py))}, band={mode: (f(gx), f(gy))},
+        beacon_id=np.insert(s.beacon_id, ins, s.beacon_id[ins]),
+    )  # fmt: skip
+
+
 def make_plots(a: Analysis, out: Path, mode: str = "thesis") -> dict[str, list[Path]]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    s = a.samples
+    s = _broken(a.samples, mode)
     px, py = s.pred[mode]
     gx, gy = s.band[mode]
-    t0 = float(s.t[0]) if len(s.t) else 0.0
+    t0 = min((r.t0 for r in a.passes), default=0.0)  # the first pass's start
     paths: dict[str, list[Path]] = {"grid": [], "enlarged": []}
     for old in out.glob("passes_grid_*.png"):  # from an earlier run into the same folder
         old.unlink()
@@ -152,7 +175,43 @@ def make_plots(a: Analysis, out: Path, mode: str = "thesis") -> dict[str, list[P
         _save(fig, p2)
         plt.close(fig)
         paths["enlarged"] = [p1, p2]
+    hp = heading_plot(a, out, plt)
+    paths["heading"] = [hp] if hp is not None else []
     return paths
+
+
+def heading_plot(a: Analysis, out: Path, plt: Any) -> Path | None:
+    """``heading.png``: the heading (yaw) difference of each pass that saw
+    several beacons (estimate minus beacons, that pass alone) with its K-sigma
+    band, beside the flight's fitted yaw bias and its K-sigma band; None when
+    no pass saw several beacons (nothing is drawn, an old file is removed)."""
+    p = out / "heading.png"
+    yd = [(r.index, *r.yaw_diff_deg) for r in a.passes if r.yaw_diff_deg is not None]
+    if not yd:
+        p.unlink(missing_ok=True)
+        return None
+    v = a.verdict
+    k = v.k_sigma
+    idx, val, band = (np.array(c, float) for c in zip(*yd, strict=True))
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    ax.errorbar(idx, val, yerr=band, fmt="o", color="C0", capsize=3, ms=4,
+                label=f"pass alone ({k:g}-sigma)")  # fmt: skip
+    if "yaw" in v.bias_deg:
+        b, s = v.bias_deg["yaw"], v.bias_sigma_deg["yaw"]
+        ax.axhline(
+            b, color="k", lw=1.0, label=f"flight: {b:+.2f} +/- {k * s:.2f} deg ({k:g}-sigma)"
+        )
+        ax.axhspan(b - k * s, b + k * s, color="0.8", lw=0)
+    ax.axhline(0.0, color="0.4", lw=0.8, ls="--")
+    ax.set_xlabel("pass")
+    ax.set_ylabel("heading difference [deg]")
+    ax.set_title("heading (yaw): estimate minus beacons, per pass")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    _save(fig, p)
+    plt.close(fig)
+    return p
 
 
 def _img(p: Path) -> str:
@@ -226,10 +285,12 @@ table.verdict td,table.verdict th{{text-align:left;font-size:14px}} img{{height:
 <tr><th>attitude-error bound ({v.k_sigma:g}-sigma)</th><td><b>{v.attitude_error_bound_deg:.2f} deg</b> (roll {v.attitude_error_bound_axes_deg["roll"]:.2f}, pitch {v.attitude_error_bound_axes_deg["pitch"]:.2f})</td></tr>
 <tr><th>constant bias (1-sigma)</th><td>{bias_cells}</td></tr>
 <tr><th>bias told apart from the GPS</th><td>{"yes" if v.bias_separable else "no: " + html.escape(_hidden_text(v))}</td></tr>
+{"".join(f'<tr><th>{ax}</th><td class="axis">{html.escape(t)}</td></tr>' for ax, t in axis_verdicts(v.as_dict()))}
 {f"<tr><th>heading per pass</th><td>{html.escape(heading_text(a))}</td></tr>" if heading_text(a) else ""}
 <tr><th>within-pass variation</th><td>{max(v.within_pass_variation_deg.values()):.2f} deg (beyond the constant bias; a description, not a bound)</td></tr>
 <tr><th>within expected accuracy</th><td>{html.escape(v.within_expected)}</td></tr>
 <tr><th>measurements</th><td>{html.escape(in_view_text(a))}</td></tr>
+{"".join(f"<tr><th>in view</th><td>{html.escape(t)}</td></tr>" for t in per_beacon_lines(a)) if len(a.per_beacon) > 1 else ""}
 </table>
 <h2>Other figures (thesis 7.4 comparison; not the verdict)</h2>
 <p>Thesis 7.4 method (per-pass most-likely GPS drift removed, fixed {inputs.get("gps.drift_rate_mps", "?")} m/s band): {b["thesis"]:.2f} deg; removing a per-pass offset removes a constant
@@ -241,6 +302,7 @@ drift {al.drift_ppm:.2f} &plusmn; {al.drift_sigma_ppm:.2f} ppm.
 <h2>Passes (Fig. 7.9 style)</h2>{"".join(_img(p) for p in plots["grid"])}
 {"<p>(first grid: the first passes; second grid: the passes with the largest bound among the rest; the table has all)</p>" if len(a.passes) > GRID_ROWS else ""}
 <h2>Enlarged pass (Fig. 7.10, 7.11 style)</h2>{"".join(_img(p) for p in plots["enlarged"])}
+{"<h2>Heading (yaw) per pass</h2>" + "".join(_img(p) for p in plots.get("heading", [])) if plots.get("heading") else ""}
 <h2>Summary per pass (thesis 7.4 comparison; all modes in summary.json)</h2>
 <table><tr>{"".join(f"<th>{html.escape(h)}</th>" for h in head)}</tr>{"".join(rows)}</table>
 <h2>Inputs and settings</h2><table>{settings}</table>
@@ -281,11 +343,53 @@ def in_view_text(a: Analysis) -> str:
     """How many measurements were usable, and why a few percent is normal."""
     n_used = len(a.samples.t)
     frac = 100.0 * n_used / max(a.n_measurements, 1)
+    ids = sorted(a.per_beacon)
+    if len(ids) > 1:
+        of = f" of beacons {', '.join(map(str, ids))}"
+        why = "each beacon is"
+    else:
+        of = f" of beacon {ids[0]}" if ids else ""
+        why = "the beacon is"
     return (
-        f"{n_used} of {a.n_measurements} measurements used ({frac:.1f} %), {a.n_valid} valid, "
-        f"in {len(a.passes)} passes: the beacon is in the sensor's view only while the aircraft "
+        f"{n_used} of {a.n_measurements} measurements{of} used ({frac:.1f} %), {a.n_valid} valid, "
+        f"in {len(a.passes)} passes: {why} in the sensor's view only while the aircraft "
         "passes over it, so a few percent of a flight is normal"
     )
+
+
+def per_beacon_lines(a: Analysis) -> list[str]:
+    """One line per surveyed beacon: its measurements used, valid and in all,
+    and the passes that saw it."""
+    return [
+        f"beacon {i}: {c['used']} of {c['measurements']} measurements used "
+        f"({100.0 * c['used'] / max(c['measurements'], 1):.1f} %), {c['valid']} valid, "
+        f"in {c['passes']} of {len(a.passes)} passes"
+        for i, c in sorted(a.per_beacon.items())
+    ]
+
+
+def axis_verdicts(v: dict[str, Any]) -> list[tuple[str, str]]:
+    """The headline per axis (roll, pitch, yaw) from a verdict
+    (:meth:`orvs_validate.bound.Verdict.as_dict`, as in summary.json): validated
+    to +/- K sigma where the layout and the GPS tell the axis's constant error
+    from a GPS offset, otherwise the size it cannot be told from, and yaw "not
+    observed" where the verdict leaves it out."""
+    k = float(v["k_sigma"])
+    sep = v.get("bias_separable_axes") or {}
+    out = []
+    for ax in ("roll", "pitch", "yaw"):
+        if ax not in v["bias_deg"]:
+            out.append((ax, "not observed with this beacon layout and flight"))
+            continue
+        b, s = v["bias_deg"][ax], v["bias_sigma_deg"][ax]
+        if sep.get(ax, v["bias_separable"] and ax != "yaw"):
+            out.append((ax, f"validated: the estimate's constant {ax} error is {b:+.2f} deg, "
+                            f"within +/- {k * s:.2f} deg ({k:g}-sigma)"))  # fmt: skip
+        else:
+            out.append((ax, f"cannot be told from the GPS: a constant {ax} error up to "
+                            f"{k * s:.2f} deg ({k:g}-sigma) looks like a GPS offset "
+                            f"(fitted {b:+.2f} +/- {s:.2f} deg)"))  # fmt: skip
+    return out
 
 
 def heading_text(a: Analysis) -> str:
@@ -306,7 +410,9 @@ def text_summary(a: Analysis, paths: dict[str, Any]) -> str:
     v = a.verdict
     lines = [
         f"VERDICT ({a.attitude_source}): {v.text}",
+        *(f"  {ax}: {t}" for ax, t in axis_verdicts(v.as_dict())),
         f"measurements: {in_view_text(a)}",
+        *(f"  {t}" for t in (per_beacon_lines(a) if len(a.per_beacon) > 1 else [])),
         f"time alignment: {al.method}  offset {al.offset_s:.4f} s +/- {al.offset_sigma_s * 1e3:.2f} ms  "
         f"drift {al.drift_ppm:.2f} +/- {al.drift_sigma_ppm:.2f} ppm",
         f"attitude: {a.attitude_source}   position: {a.position_source}",

@@ -172,8 +172,12 @@ static void apply_header_plan(host_t *h)
     /* the frames were acquired with the header's plan: process them with it */
     uint8_t plan = h->reader->plan;
     if (plan != ORVS_WIN_PLAN_UNSET && orvs_app_param_set(h->app, "ORVS_PLAN", (float)plan) != 0) {
-        fprintf(stderr, "orvs_host: %s: byte 8: plan %u unknown; using %u\n", h->windows_name,
-                plan, h->app->cfg.plan);
+        /* unknown, or refused by the configuration (a beacon table runs only on
+         * the simultaneous plan, ORVS_BCN_N) */
+        fprintf(stderr, "orvs_host: %s: byte 8: plan %u %s; using %u\n", h->windows_name, plan,
+                plan < ORVS_PLAN_COUNT ? "refused (a beacon table needs plan 1, simultaneous)"
+                                       : "unknown",
+                h->app->cfg.plan);
     }
 }
 

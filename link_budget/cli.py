@@ -20,6 +20,9 @@ from orvs import cliargs as C
 from orvs.errors import OrvsError
 
 PLOT_EXTS = (".png", ".svg")  # what link_budget.plot.plot_sweep writes
+# bench --n default by --beacons: the thesis's 400 per point; the pair's 2000 (its
+# heading sigma to ~1.6 %, 0.14 dB, against the 1.5 dB target)
+BENCH_N = {1: 400, 2: 2000}
 
 
 def _variant_arg(p: argparse.ArgumentParser, default: str, text: str) -> None:
@@ -229,13 +232,51 @@ def cmd_pair(args: argparse.Namespace) -> int:
     else:
         phi = A.min_power_density_w_m2(fe, math.radians(0.1), criterion="eq6.7", filter_loss=True)
         source = "analytic, criterion eq6.7, with the filter loss"
+    from link_budget import multibeacon as MB
+    from link_budget import pairbench as PB
+
     obj = pair_report(b, h, base, phi)
     obj["phi_0p1deg_mw_m2"] = phi * 1e3
     obj["phi_source"] = source
-    obj["crosstalk_note"] = (
-        "crosstalk through the core needs its multi-beacon demodulator (issue 14, core part); "
-        "link_budget.multibeacon.crosstalk gives the oracle's"
-    )
+    freqs = MB.plan_frequencies(fe, args.plan)
+    tol = PB.clock_tolerance(fe, args.clock)
+    scene = PB.pair_scene(fe, b.name, h, base)
+    ct = PB.crosstalk(fe, scene, freqs, tolerance=tol, n_frames=args.n_crosstalk)
+    obj["crosstalk_deg"] = ct["max_deg"]
+    obj["crosstalk"] = {
+        **ct,
+        "plan": args.plan,
+        "frequencies_hz": list(freqs),
+        "clock": args.clock,
+        "clock_tolerance": tol,
+        "n_frames": args.n_crosstalk,
+        "note": (
+            "through the core (orvs.dsp.lockin_multi, calibration lookup): beacon 0 at "
+            f"{PB.CROSSTALK_WEAK_W_M2 * 1e3:g} mW/m^2 alone, then with beacon 1 at "
+            f"{PB.POWER_RATIO:g}x, noise off, at the pair's directions; largest change of "
+            "beacon 0's angles"
+        ),
+    }
+    if args.plot is not None:
+        from link_budget.plot import plot_pair_range
+
+        heights = [
+            x
+            for x in PB.SWEEP_HEIGHTS_M
+            if math.atan2(base / 2, x) <= math.radians(fe.optics.fov_half_housing_deg)
+        ]
+        rs = PB.range_sweep(
+            fe,
+            heights_m=heights,
+            n=args.n,
+            seed=args.seed,
+            plan=args.plan,
+            beacon=b.name,
+            baseline_m=base,
+            clock=args.clock,
+        )
+        obj["range_sweep"] = rs
+        obj["plot"] = str(plot_pair_range(rs, Path(args.plot)))
     if C.text_wanted(args):
         print(
             f"pair of beacon {b.name} ({b.power_w:g} W, {b.beam_full_width_deg:g} deg), "
@@ -253,7 +294,28 @@ def cmd_pair(args: argparse.Namespace) -> int:
             f"{obj['heading_sigma_deg']:.4f} deg, distance {obj['distance_m']:.2f} m, sigma >= "
             f"{obj['distance_sigma_m'] * 100:.2f} cm ({obj['distance_sigma_percent']:.3f} %)"
         )
-        print(f"  crosstalk: not computed ({obj['crosstalk_note']})")
+        print(
+            f"  crosstalk_deg {obj['crosstalk_deg']:.4f} (plan {args.plan}, {args.clock} clocks: "
+            f"{obj['crosstalk']['note']}; max of {args.n_crosstalk} frames; target <= 0.01)"
+        )
+        if "range_sweep" in obj:
+            print(
+                f"Fig. 6.8 for the pair through the core ({args.n} measurements per range), "
+                "sigma per measurement, measured / bound:"
+            )
+            for r in obj["range_sweep"]["rows"]:
+                be = "; ".join(
+                    f"beacon {x['beacon']} {x['sigma_deg']:.4f} / {x['crb_deg']:.4f} deg"
+                    for x in r["beacons"]
+                )
+                print(
+                    f"  {r['range_m']:6.1f} m ({r['power_density_mw_m2']:.3f} mW/m^2, valid "
+                    f"{r['valid_fraction']:.0%}): {be}; heading {r['heading_sigma_deg']:.4f} / "
+                    f"{r['heading_crb_deg']:.4f} deg; distance {r['distance_sigma_percent']:.3f} / "
+                    f"{r['distance_crb_percent']:.3f} %, mean error "
+                    f"{r['distance_error_percent']:+.3f} %"
+                )
+            print(f"wrote {obj['plot']}")
     _emit(args, obj)
     return 0
 
@@ -597,11 +659,57 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frequencies_arg(text: str) -> tuple[float, ...]:
+    """``--frequencies 1000,2000``: beacon frequencies [Hz], comma-separated."""
+    try:
+        out = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated frequencies in Hz, got {text!r}"
+        ) from None
+    if not all(math.isfinite(f) and f > 0 for f in out):
+        raise argparse.ArgumentTypeError(f"expected frequencies > 0 Hz, got {text!r}")
+    return out
+
+
+def _cmd_bench_pair(args: argparse.Namespace, fe: Any) -> int:
+    """``bench --beacons 2``: the pair through the core (link_budget.pairbench)."""
+    from link_budget.pairbench import format_pair_table, run_pair_bench
+
+    t0 = time.perf_counter()
+    obj = run_pair_bench(
+        fe,
+        n=args.n,
+        seed=args.seed,
+        plan=args.plan,
+        frequencies_hz=args.frequencies,
+        clock=args.clock,
+        beacon=args.pair_beacon,
+        height_m=_positive("--height-m", "m", args.height_m),
+        baseline_m=_positive("--baseline-m", "m", args.baseline_m),
+        n_crosstalk=args.n_crosstalk,
+    )
+    obj["elapsed_s"] = time.perf_counter() - t0
+    if C.text_wanted(args):
+        print(format_pair_table(obj))
+    _emit(args, obj)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     _one_blas_thread()
     from link_budget.bench import run_bench
 
     fe = _frontend(args)
+    if args.n is None:
+        args.n = BENCH_N[args.beacons]
+    if args.beacons == 2:
+        if args.plot:
+            raise OrvsError(
+                "--plot with --beacons 2: the pair's Fig. 6.8 is `orvs link-budget pair "
+                "--beacon B --plot FILE`"
+            )
+        return _cmd_bench_pair(args, fe)
     if args.n < 10 or args.points < 2 or not args.pmin < args.pmax:
         raise OrvsError(
             "--n/--points/--pmin/--pmax: need n >= 10 measurements, >= 2 points, pmin < pmax"
@@ -629,7 +737,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_args(p: argparse.ArgumentParser, n: int, points: int) -> None:
+def _sweep_args(
+    p: argparse.ArgumentParser, n: int | None, points: int, n_help: str | None = None
+) -> None:
     mw = C.positive_float("mW/m^2")
     p.add_argument("--pmin", type=mw, default=0.05, help="lowest power density [mW/m^2]")
     p.add_argument("--pmax", type=mw, default=50.0, help="highest power density [mW/m^2]")
@@ -637,13 +747,38 @@ def _sweep_args(p: argparse.ArgumentParser, n: int, points: int) -> None:
         "--points", type=C.int_range(2), default=points, help="log-spaced power densities"
     )
     p.add_argument(
-        "--n", type=C.int_range(10), default=n, help="measurements (50 Hz outputs) per point"
+        "--n",
+        type=C.int_range(10),
+        default=n,
+        help=n_help or "measurements (50 Hz outputs) per point",
     )
     p.add_argument("--seed", type=int, default=1, help="random seed of the noise")
     from orvs import batch
 
     batch.add_options(p)  # --workers N | --scheduler ADDR, --results DIR
     C.add_progress(p)
+
+
+def _pair_plan_args(p: argparse.ArgumentParser) -> None:
+    """``--plan``, ``--clock``, ``--n-crosstalk``: the pair's beacons (pair, bench)."""
+    from link_budget.pairbench import CLOCKS
+
+    p.add_argument(
+        "--plan", default="pair", help="the beacons' [beacon_plans] entry (default pair)"
+    )
+    p.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        default="crystal",
+        help="beacon clocks: [beacon_clock] frequency_tolerance (crystal, the plans' "
+        "requirement) or rc_frequency_tolerance",
+    )
+    p.add_argument(
+        "--n-crosstalk",
+        type=C.int_range(2),
+        default=12,
+        help="noise-free frames of the crosstalk case",
+    )
 
 
 def register(sub: Any) -> None:
@@ -690,6 +825,17 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--config", default=None, help="config label in --bench-json (default: the thesis config)"
     )
+    _pair_plan_args(p)
+    p.add_argument(
+        "--plot",
+        type=C.output_file(*PLOT_EXTS),
+        default=None,
+        help="also Fig. 6.8 for the pair against range through the core (.png/.svg)",
+    )
+    p.add_argument(
+        "--n", type=C.int_range(10), default=150, help="measurements per range for --plot"
+    )
+    p.add_argument("--seed", type=int, default=1, help="random seed of the noise (--plot)")
     p.set_defaults(func=cmd_pair)
 
     p = sub.add_parser(
@@ -812,11 +958,48 @@ def register(sub: Any) -> None:
         "bench", help="the Fig. 6.8 comparison of configurations at 50 Hz (< 5 min, 2 cores)"
     )
     _common(p, beacon=False)
-    _sweep_args(p, n=400, points=10)
+    _sweep_args(
+        p,
+        n=None,
+        points=10,
+        n_help=f"measurements (50 Hz outputs) per point (default {BENCH_N[1]}; with --beacons 2 "
+        f"the pair's measurements, default {BENCH_N[2]})",
+    )
     p.add_argument(
         "--plot",
         type=C.output_file(*PLOT_EXTS),
         default=None,
-        help="also write the Fig. 6.8 plot (.png/.svg)",
+        help="also write the Fig. 6.8 plot (.png/.svg; one beacon)",
     )
+    p.add_argument(
+        "--beacons",
+        type=int,
+        choices=(1, 2),
+        default=1,
+        help="1: the configurations' Fig. 6.8 comparison; 2: a pair through the core "
+        "(distance, crosstalk, heading vs its bound; --n measurements, --seed)",
+    )
+    p.add_argument(
+        "--pair-beacon", default="B", help="--beacons 2: the pair's preset ([beacons.*], default B)"
+    )
+    p.add_argument(
+        "--height-m",
+        type=C.positive_float("m"),
+        default=40.0,
+        help="--beacons 2: sensor height [m]",
+    )
+    p.add_argument(
+        "--baseline-m",
+        type=C.positive_float("m"),
+        default=10.0,
+        help="--beacons 2: beacon spacing [m]",
+    )
+    p.add_argument(
+        "--frequencies",
+        type=_frequencies_arg,
+        default=None,
+        metavar="HZ,HZ",
+        help="--beacons 2: beacon frequencies instead of the plan (e.g. 1000,2000: a free plan)",
+    )
+    _pair_plan_args(p)
     p.set_defaults(func=cmd_bench)

@@ -229,11 +229,19 @@ def frequency_penalty_db(
 # ---- sample windows -----------------------------------------------------------
 
 
-def _core(acq_plan: str, estimator: str = "lockin", windows_averaged: int = 1) -> Any:
+def _core(
+    acq_plan: str,
+    estimator: str = "lockin",
+    windows_averaged: int = 1,
+    beacon_hz: float | None = None,
+) -> Any:
     from link_budget.sweep import Config, _dsp, core_config
 
     dsp = _dsp()
-    return dsp.Core(core_config(dsp, Config(acq_plan, estimator, windows_averaged)))
+    cfg = core_config(dsp, Config(acq_plan, estimator, windows_averaged))
+    if beacon_hz is not None:
+        cfg = cfg.replace(beacon_hz=float(beacon_hz))
+    return dsp.Core(cfg)
 
 
 def synth_windows(
@@ -249,6 +257,9 @@ def synth_windows(
     nonlinearity: bool = True,
     jitter: bool = True,
     t0_ns: int = 1_000_000_000,
+    core_beacon_hz: float | None = None,
+    frame_period_ns: int | None = None,
+    frame_jitter_ns: int = 0,
 ) -> tuple[list[Any], list[dict[str, Any]]]:
     """ADC sample windows with several beacons in view, on the core's schedule.
 
@@ -262,7 +273,14 @@ def synth_windows(
     (less one mid-scale offset) up to quantisation. The stage each axis uses
     follows the core's own saturation fallback. ``jitter``: the clocks' random
     walk (the model's one random stream: with it on, a different set of beacons
-    draws a different noise; off, the noise is the same for any beacons)."""
+    draws a different noise; off, the noise is the same for any beacons).
+    ``core_beacon_hz``: the acquisition's beacon_hz [Hz] (default the board's;
+    the locked plans want the lowest beacon, so a window is whole periods of it,
+    core/README.md). ``frame_period_ns``: start frames this far apart (e.g.
+    20 ms, one per 50 Hz output, so a beacon's phase differs frame to frame)
+    instead of back to back, each start later by a uniform 0 .. ``frame_jitter_ns``
+    (its own random stream from ``seed``: the loop's timing, so the frames
+    sample every phase of the beacons as in flight)."""
     from link_budget.timedomain import BeaconInView, FrontEndModel
     from orvs import windows
 
@@ -290,11 +308,16 @@ def synth_windows(
         BeaconInView(c, b.angle_x_rad, b.angle_y_rad, b.power_density_w_m2)
         for c, b in zip(clocks, beacons, strict=True)
     ]
-    core = _core(acq_plan)
+    core = _core(acq_plan, beacon_hz=core_beacon_hz)
+    starts = np.random.default_rng([0 if seed is None else seed, 14]).integers(
+        0, int(frame_jitter_ns) + 1, n_frames
+    )
     frames: list[Any] = []
     truth: list[dict[str, Any]] = []
     t0 = int(t0_ns)
-    for _ in range(n_frames):
+    for k in range(n_frames):
+        if frame_period_ns is not None and k > 0:
+            t0 += int(starts[k])
         recs: list[dict[str, Any]] = []
         rec: dict[str, Any] = {"t0_ns": t0, "beacons": recs}
         for c, b in zip(clocks, beacons, strict=True):
@@ -316,7 +339,11 @@ def synth_windows(
         fr, _ = core.acquire(lambda ch, t: model.sample_beacons(ch, t, views), t0)
         frames.append(windows.Frame.from_core(fr))
         truth.append(rec)
-        t0 = int(core.frame_end_ns)
+        t0 = (
+            int(core.frame_end_ns)
+            if frame_period_ns is None
+            else max(int(core.frame_end_ns), t0 + int(frame_period_ns))
+        )
     return frames, truth
 
 

@@ -165,3 +165,63 @@ def plot_two_beacons(sweep: dict[str, Any], out: Path) -> Path:
     plt.close(fig)
     tmp.replace(out)
     return out
+
+
+def plot_pair_range(sweep: dict[str, Any], out: Path) -> Path:
+    """Fig. 6.8-style plot for a pair (:func:`link_budget.pairbench.range_sweep`,
+    through the core) against range: left, each beacon's angle sigma and the
+    heading sigma [deg]; right, the distance sigma [% of distance]; points
+    measured, lines the Cramer-Rao bounds."""
+    if out.suffix.lower() not in (".png", ".svg"):
+        raise OrvsError(f"{out}: plot format from the file name: expected .png or .svg")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = sweep["rows"]
+    rng = np.array([r["range_m"] for r in rows])
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11.0, 4.8))
+    for b, f in enumerate(sweep["frequencies_hz"]):
+        s = [r["beacons"][b]["sigma_deg"] for r in rows]
+        c = [r["beacons"][b]["crb_deg"] for r in rows]
+        (ln,) = ax.plot(rng, s, "o", ms=5, label=f"beacon {b} ({f:.2f} Hz) angle, core")
+        ax.plot(rng, c, "-", lw=0.9, color=ln.get_color(), label=f"beacon {b} angle, CRB")
+    (ln,) = ax.plot(rng, [r["heading_sigma_deg"] for r in rows], "s", ms=5, label="heading, core")
+    ax.plot(
+        rng, [r["heading_crb_deg"] for r in rows], "-", color=ln.get_color(), label="heading, CRB"
+    )
+    ax.axhline(0.1, color="0.5", lw=0.8)
+    ax.set_ylabel("1-sigma per 50 Hz measurement [deg]")
+    bx.plot(rng, [r["distance_sigma_percent"] for r in rows], "D", ms=5, label="distance, core")
+    bx.plot(rng, [r["distance_crb_percent"] for r in rows], "-", label="distance, CRB")
+    bx.plot(
+        rng,
+        [abs(r["distance_error_percent"]) for r in rows],
+        "x",
+        ms=6,
+        label="|mean distance error|, core",
+    )
+    bx.axhline(1.0, color="0.5", lw=0.8)
+    bx.set_ylabel("distance 1-sigma per measurement [% of distance]")
+    for a in (ax, bx):
+        a.set_xscale("log")
+        a.set_yscale("log")
+        a.set_xlabel("Slant range to each beacon [m]")
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle(
+        f"Pair of beacon {sweep['beacon']} {sweep['baseline_m']:g} m apart, sensor above the "
+        f"midpoint: through the core (lockin_multi, calibration lookup, pair_distance)\n"
+        f"plan {sweep['plan']} ({', '.join(f'{f:.2f}' for f in sweep['frequencies_hz'])} Hz), "
+        f"{sweep['clock']} clocks, variant '{sweep['variant']}', {sweep['n']} measurements "
+        "per range; lines: Cramer-Rao bounds",
+        fontsize=8,
+    )
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    fig.savefig(tmp, dpi=140)
+    plt.close(fig)
+    tmp.replace(out)
+    return out

@@ -30,8 +30,8 @@ from orvs.errors import OrvsError
 __all__ = [
     "MAX_BEACONS",
     "MAX_SAMPLES",
-    "CalError",
     "BeaconTable",
+    "CalError",
     "Core",
     "CoreConfig",
     "Estimator",
@@ -400,6 +400,7 @@ class Core:
         self._plan = ffi.addressof(self._st, "plan")
         self._frame = ffi.new("orvs_frame_t *")
         self._meas = ffi.new("orvs_measurement_t *")
+        self._mout = ffi.new("orvs_measurement_t[]", MAX_BEACONS)
         self._seg = ffi.new("orvs_segment_t *")
         self._table = ffi.NULL
         self._tbuf: Any = None
@@ -455,13 +456,37 @@ class Core:
             return _measurement(self._meas)
         return None
 
-    def acquire(self, sample_fn: SampleFn, t0_ns: int) -> tuple[Frame, Measurement | None]:
-        """Run the acquisition plan from t0_ns (absolute ns since boot) as a port does.
+    def process_beacons(self, frame: Frame) -> list[Measurement]:
+        """orvs_process_frame_beacons: with a beacon table (config.beacons), every
+        windows_averaged frames one Measurement per configured beacon, in table
+        order, each with its beacon_id; without one, orvs_process_frame's (0 or 1,
+        beacon_id 0)."""
+        _frame_to_c(frame, self._frame)
+        return self._beacons_out()
 
-        ``sample_fn(channels uint8[n], t_ns int64[n] absolute) -> uint16[n]`` is
-        called once per segment (conversion k of a segment at its start + k *
-        period). Back-to-back frames: start the next at ``self.frame_end_ns``.
-        """
+    def _beacons_out(self) -> list[Measurement]:
+        """orvs_process_frame_beacons on self._frame."""
+        _, lib = _core()
+        k = int(
+            lib.orvs_process_frame_beacons(
+                self._cfg, self._table, self._st, self._frame, self._mout
+            )
+        )
+        return [_measurement(self._mout[i]) for i in range(k)]
+
+    @property
+    def beacon_freqs_hz(self) -> list[float]:
+        """Tracked frequency of each configured beacon [Hz], table order."""
+        n = len(self.config.beacons.ids) if self.config.beacons is not None else 0
+        return [float(self._st.mb.b[i].freq_hz) for i in range(n)]
+
+    @property
+    def fit_rebuilds(self) -> int:
+        """Factorisations the several-beacon fit has made (a cost counter)."""
+        return int(self._st.mb.fit.rebuilds)
+
+    def _run_plan(self, sample_fn: SampleFn, t0_ns: int) -> Frame:
+        """The acquisition plan's segments from t0_ns into self._frame (see acquire)."""
         ffi, lib = _core()
         cf, seg = self._frame, self._seg
         t0_ns = int(t0_ns)
@@ -493,11 +518,27 @@ class Core:
             if not lib.orvs_plan_next(self._cfg, self._plan, cf, seg):
                 break
         self.frame_end_ns = t
-        frame = _frame_from_c(cf)
+        return _frame_from_c(cf)
+
+    def acquire(self, sample_fn: SampleFn, t0_ns: int) -> tuple[Frame, Measurement | None]:
+        """Run the acquisition plan from t0_ns (absolute ns since boot) as a port does.
+
+        ``sample_fn(channels uint8[n], t_ns int64[n] absolute) -> uint16[n]`` is
+        called once per segment (conversion k of a segment at its start + k *
+        period). Back-to-back frames: start the next at ``self.frame_end_ns``.
+        """
+        _, lib = _core()
+        frame = self._run_plan(sample_fn, t0_ns)
         m = None
-        if lib.orvs_process_frame(self._cfg, self._table, self._st, cf, self._meas):
+        if lib.orvs_process_frame(self._cfg, self._table, self._st, self._frame, self._meas):
             m = _measurement(self._meas)
         return frame, m
+
+    def acquire_beacons(self, sample_fn: SampleFn, t0_ns: int) -> tuple[Frame, list[Measurement]]:
+        """:meth:`acquire` through orvs_process_frame_beacons: the measurements of
+        every configured beacon (see :meth:`process_beacons`)."""
+        frame = self._run_plan(sample_fn, t0_ns)
+        return frame, self._beacons_out()
 
 
 def _pair(e: Any) -> PairEst:
@@ -548,11 +589,16 @@ def lockin_multi(
     ch_b: int,
     freqs_hz: Sequence[float],
     config: CoreConfig | None = None,
+    *,
+    cached: bool = False,
 ) -> tuple[list[PairEst], float]:
     """orvs_demod_lockin_multi: several beacons at freqs_hz [Hz] fitted jointly
     over whole periods of the lowest; one PairEst per beacon, in order, and the
     window's guard power [counts^2] (mean: one channel's per-sample noise
-    variance in a stationary window; a beacon switching within it raises it)."""
+    variance in a stationary window; a beacon switching within it raises it).
+    ``cached``: through the measurement loop's path instead
+    (orvs_demod_lockin_multi_fit: factorisation cached, Goertzel right-hand side;
+    guard -1 when the pair is not uniformly sampled)."""
     ffi, lib = _core()
     nb = len(freqs_hz)
     if not 1 <= nb <= MAX_BEACONS:
@@ -561,7 +607,13 @@ def lockin_multi(
     out = ffi.new("orvs_pair_est_t[]", nb)
     fr = ffi.new("float[]", [float(f) for f in freqs_hz])
     lo, hi = _sat(config)
-    guard = float(lib.orvs_demod_lockin_multi(cf, ch_a, ch_b, nb, fr, lo, hi, out))
+    if cached:
+        fit = ffi.new("orvs_mb_fit_t *")
+        guard = float(
+            lib.orvs_demod_lockin_multi_fit(cf, ffi.NULL, ch_a, ch_b, nb, fr, lo, hi, fit, out)
+        )
+    else:
+        guard = float(lib.orvs_demod_lockin_multi(cf, ch_a, ch_b, nb, fr, lo, hi, out))
     return [_pair(out[i]) for i in range(nb)], guard
 
 

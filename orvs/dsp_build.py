@@ -146,6 +146,12 @@ typedef struct {
     ...;
 } orvs_pair_est_t;
 
+typedef struct { ...; } fs_frame_t;
+typedef struct {
+    uint32_t rebuilds;
+    ...;
+} orvs_mb_fit_t;
+
 typedef struct {
     uint16_t nx, ny;
     uint32_t table_id, sensor_id, crc;
@@ -175,6 +181,20 @@ typedef struct {
 } orvs_measurement_t;
 
 typedef struct {
+    float freq_hz;
+    float fit_hz;
+    float trk_info;
+    uint8_t pll_n;
+    ...;
+} orvs_beacon_state_t;
+
+typedef struct {
+    orvs_beacon_state_t b[4];
+    orvs_mb_fit_t fit;
+    ...;
+} orvs_beacons_state_t;
+
+typedef struct {
     orvs_plan_state_t plan;
     float freq_hz;
     float noise_var[2];
@@ -183,6 +203,7 @@ typedef struct {
     uint32_t bad_frames;
     int32_t table_error;
     uint8_t freq_locked;
+    orvs_beacons_state_t mb;
     ...;
 } orvs_state_t;
 
@@ -208,6 +229,10 @@ float orvs_demod_track_freq(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
 float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, int n_beacons,
                               const float freqs_hz[], uint16_t sat_low, uint16_t sat_high,
                               orvs_pair_est_t out[]);
+float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a,
+                                  uint8_t ch_b, int n_beacons, const float freqs_hz[],
+                                  uint16_t sat_low, uint16_t sat_high, orvs_mb_fit_t *fit,
+                                  orvs_pair_est_t out[]);
 
 uint32_t orvs_crc32(const uint8_t *buf, size_t len);
 int orvs_caltable_load(const uint8_t *buf, size_t len, const orvs_config_t *cfg,

@@ -246,44 +246,149 @@ def run_case(runner: Any, name: str, plan: int, est: int, frames: list[Any],
 
 
 # Several beacons (core/README.md, "Several beacons"): the plan locked to the
-# simultaneous plan's per-channel rate, beacon b at fs_ch / M_b.
-MULTI_DIVISORS = {1: (24,), 2: (24, 12), 4: (48, 24, 12, 6)}
+# simultaneous plan's per-channel rate, beacon b at fs_ch / M_b, the divisors M_b
+# from hardware/frontend.toml [beacon_plans] (one beacon: the pair's first).
 OUTPUT_HZ = 50.0  # the issue's output rate for several beacons
+BEACON_COUNTS = {1: "pair", 2: "pair", 4: "quad"}  # beacons -> [beacon_plans] entry
+MULTI_FRAMES = 40  # frames per beacon count: the tracker converges, then steady state
+MULTI_STEADY = 12  # the last frames averaged (the fit's factorisation no longer rebuilt)
 
 
-def bench_multi(runner: Any, frames: list[Any], sched: ImageSchedule,
-                frame_rate_hz: float) -> list[dict[str, Any]]:  # fmt: skip
-    """Per beacon count: ARM instructions and M4 cycles of the joint fit of both
-    stage-3 pairs (``orvs_bench_multi`` = 2 x ``orvs_demod_lockin_multi``) on the
-    frames, and the load it adds at the issue's 50 Hz output (one frame fitted per
-    output) and at every frame."""
-    t = np.asarray(frames[0].t_ns)[np.asarray(frames[0].channel) == 1]
-    fs_ch = 1e9 / float(t[1] - t[0])
+def multi_divisors(n: int) -> tuple[int, ...]:
+    """The divisors M_b of n beacons from the board file's [beacon_plans]
+    (orvs.config.beacon_plan), the first n of the plan BEACON_COUNTS names."""
+    from orvs import config
+
+    name = BEACON_COUNTS[n]
+    try:
+        div, _tol = config.beacon_plan(name)
+    except AttributeError:  # an orvs.config without the accessor: the raw key
+        entry = config.load_frontend().get("beacon_plans", {}).get(name, {})
+        div = tuple(int(m) for m in entry.get("divisor", _DIVISORS_FALLBACK[name]))
+    return tuple(div[:n])
+
+
+_DIVISORS_FALLBACK = {"pair": (24, 12), "quad": (48, 24, 12, 6)}  # README "Several beacons"
+
+
+def _beacons_signal(freqs: list[float], seed: int = 3) -> Callable[..., np.ndarray]:
+    """test_signal's square waves, one per beacon at freqs [Hz] (+50 ppm, its own
+    phase and direction), their sum within stage 3 (SIGNAL_PAIR_AMP shared)."""
+    from orvs.channels import channel_map
+    from orvs.fwtool import bench
+
+    dirs = [(2.0, -1.0), (-5.0, 3.0), (6.0, -4.0), (-3.0, -6.0)]
+    cm = channel_map()
+
+    def fn(ch: Any, t_ns: Any, cfg: Any, rng: np.random.Generator) -> np.ndarray:
+        ch = np.asarray(ch)
+        t = np.asarray(t_ns, dtype=float) * 1e-9
+        k = float(cfg.focal_length_m) / float(cfg.detector_half_m)
+        v = bench.SIGNAL_MID + rng.normal(0.0, bench.SIGNAL_NOISE, t.shape)
+        gain = np.where(cm.stage[ch] == 3, 1.0, 1.0 / float(cfg.stage_gain_ratio))
+        for b, f in enumerate(freqs):
+            ax, ay = (math.radians(d) for d in dirs[b])
+            u = np.array([math.tan(ax) * k, math.tan(ay) * k])
+            sq = np.where(np.sin(2 * np.pi * f * (1 + 5e-5) * t + 0.7 * b) >= 0.0, 1.0, -1.0)
+            share = np.where(cm.which[ch] == 0, (1 + u[cm.axis[ch]]) / 2, (1 - u[cm.axis[ch]]) / 2)
+            v = v + bench.SIGNAL_PAIR_AMP / len(freqs) * share * gain * sq
+        out: np.ndarray = np.clip(np.rint(v), 0, 65535).astype(np.uint16)
+        return out
+
+    return fn
+
+
+def _beacon_frames(freqs: list[float], n: int, windows: int) -> tuple[list[Any], Any]:
+    """n frames back to back through the core's plan with a beacon table at freqs
+    (ids 1..), the frame sized by the lowest (orvs.dsp.Core.acquire_beacons)."""
+    from orvs import dsp
+    from orvs import windows as win
+
+    table = dsp.BeaconTable(tuple(range(1, len(freqs) + 1)), tuple(freqs))
+    cfg = dsp.CoreConfig.default().replace(beacons=table, windows_averaged=windows)
+    core = dsp.Core(cfg)
+    rng = np.random.default_rng(3)
+    sig = _beacons_signal(freqs)
+    out, t0 = [], 1_000_000
+    for _ in range(n):
+        fr, _m = core.acquire_beacons(lambda ch, t: sig(ch, t, cfg, rng), t0)
+        out.append(win.Frame.from_core(fr))
+        t0 = core.frame_end_ns
+    return out, cfg
+
+
+def bench_multi(runner: Any, sched: ImageSchedule, app_cycles_per_frame: float
+                ) -> list[dict[str, Any]]:  # fmt: skip
+    """Per beacon count (1, 2, 4): ARM instructions and M4 cycles per frame of the
+    several-beacon measurement loop (``orvs_bench_beacons_iteration`` =
+    orvs_frame_acquired + orvs_process_frame_beacons with a beacon table of the
+    locked plan, cfg.windows_averaged frames per 50 Hz output) on frames
+    acquired through the core's plan with that table (the frame spans two
+    periods of the lowest beacon). Steady state: the mean of the last
+    MULTI_STEADY of MULTI_FRAMES frames, after the tracker settled (the fit's
+    factorisation rebuilt only while it does: ``rebuilds_in_steady`` counts them);
+    ``worst_frame_*``: the costliest frame, a rebuild. Load as the image runs:
+    (loop + the sampling interrupts + the app's per-frame work measured on the
+    single-beacon case, app_cycles_per_frame) x frame rate / f_cpu."""
+    from orvs import dsp
+    from orvs.fwtool import armcount
+
+    probe = _frames(1, 1, 1)[0]
+    t = np.asarray(probe.t_ns)[np.asarray(probe.channel) == 1]
+    fs_ch = 1e9 / float(t[1] - t[0])  # the simultaneous plan's per-channel rate
     rows = []
-    for nb, div in MULTI_DIVISORS.items():
-        freqs = np.zeros(4, dtype="<f4")
-        freqs[:nb] = [fs_ch / m for m in div]
-        runner.write("g_bench_freqs", freqs.tobytes())
-        from orvs.fwtool import armcount
-
-        ins, cyc = [], []
+    for nb in BEACON_COUNTS:
+        freqs = [fs_ch / m for m in multi_divisors(nb)]
+        plan_ns = 1e9 / dsp.CoreConfig.default().adc_rate_sps
+        frames, _cfg = _beacon_frames(freqs, 1, 1)
+        conv = len(frames[0].t_ns)
+        frame_us = conv * image_period_ns(plan_ns) / 1e3
+        rate = 1e6 / frame_us
+        windows = max(1, int(rate // OUTPUT_HZ))
+        frames, _cfg = _beacon_frames(freqs, MULTI_FRAMES, windows)
+        fr32 = np.zeros(4, dtype="<f4")
+        fr32[:nb] = freqs
+        runner.write("g_bench_freqs", fr32.tobytes())
+        runner.call("orvs_bench_beacons_init", (nb, windows))
+        ins, cyc, reb, outs = [], [], [], []
         for f in frames:
             runner.write("g_bench_frame", armcount.frame_bytes(f))
-            c = runner.call("orvs_bench_multi", (nb,))
+            c = runner.call("orvs_bench_beacons_iteration")
             ins.append(c.instructions)
             cyc.append(c.cycles)
-        i, cy = float(np.mean(ins)), float(np.mean(cyc))
+            reb.append(runner.read_u32("g_bench_bytes"))
+            outs.append(runner.read_u32("g_bench_meas"))
+        i = float(np.mean(ins[-MULTI_STEADY:]))
+        cy = float(np.mean(cyc[-MULTI_STEADY:]))
+        sampling = conv * sched.sampling_cycles_per_conversion
+        per_frame = cy + sampling + app_cycles_per_frame
+        load = per_frame * rate / MCU_HZ * 100.0
         rows.append(
             {
                 "beacons": nb,
                 "plan": "simultaneous",
                 "estimator": "lockin_multi",
-                "frequencies_hz": [round(float(x), 2) for x in freqs[:nb]],
-                "arm_instructions_joint_fit": round(i),
-                "m4_cycles_joint_fit": round(cy),
-                "output_hz": OUTPUT_HZ,
-                "cpu_load_percent_at_50hz": round(cy * OUTPUT_HZ / MCU_HZ * 100.0, 2),
-                "cpu_load_percent_every_frame": round(cy * frame_rate_hz / MCU_HZ * 100.0, 2),
+                "divisors": list(multi_divisors(nb)),
+                "frequencies_hz": [round(float(x), 2) for x in freqs],
+                "conversions_per_frame": conv,
+                "frame_us": round(frame_us, 1),
+                "rate_hz": round(rate, 2),
+                "windows_averaged": windows,
+                "output_hz": round(rate / windows, 2),
+                "arm_instructions_per_frame": round(i),
+                "m4_cycles_per_frame": round(cy),
+                "arm_instructions_per_measurement": round(i * windows / nb),
+                "arm_instructions_per_output": round(i * windows),
+                "worst_frame_arm_instructions": int(max(ins)),
+                "worst_frame_slot_percent": round(
+                    100.0 * (max(cyc) + sampling + app_cycles_per_frame) / MCU_HZ * rate, 2
+                ),
+                "rebuilds_in_steady": int(reb[-1] - reb[-MULTI_STEADY - 1]),
+                "rebuilds_total": int(reb[-1]),
+                "measurements": int(sum(outs)),
+                "sampling_cycles_per_frame": round(sampling),
+                "app_cycles_per_frame": round(app_cycles_per_frame),
+                "cpu_load_percent": round(load, 2),
             }
         )
     return rows
@@ -324,7 +429,10 @@ def bench_arm(elf: Path, frames: int = 12, progress: Callable[[], None] | None =
         if progress:
             progress()
     sim = next(r for r in results if r["plan"] == "simultaneous" and r["estimator"] == "lockin")
-    beacons = bench_multi(runner, _frames(1, 1, 3), IMAGE, float(sim["rate_hz"]))
+    # the app's own work per frame besides the core (plan calls, packing, tick),
+    # from the single-beacon case: what the several-beacon loop adds it to
+    app = sim["m4_cycles_per_iteration"] - sim["m4_cycles_per_measurement"]
+    beacons = bench_multi(runner, IMAGE, float(app))
     worst = max((*results, *cases), key=lambda r: r["slot_percent"])
     return {
         "results": results,

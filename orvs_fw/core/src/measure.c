@@ -17,13 +17,13 @@
 #include "demod_fs.h"
 #include "orvs/framescan.h"
 #include "fmath.h"
+#include "measure_priv.h"
 
 /* Noise smoothing: a running mean, then exponential over ~63 frames. The
  * per-frame estimate of the (mostly fundamental) amplitude noise has ~1-2 dof,
  * so this leaves ~9 % in the reported sigma. */
 #define NOISE_ALPHA 0.03125f
 #define FREQ_ALPHA 0.125f    /* frequency loop gain per frame once locked (phase errors from aliased harmonics: ~0.1 Hz per update) */
-#define SNR_MAX 1e9f
 
 void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st)
 {
@@ -32,49 +32,7 @@ void orvs_state_init(const orvs_config_t *cfg, orvs_state_t *st)
     st->freq_hz = cfg->beacon_hz;
 }
 
-typedef struct {
-    uint8_t stage;       /* 3, 2, or 0 */
-    uint8_t has_pair;    /* est holds an estimate (usable pair, maybe saturated) */
-    uint8_t usable;      /* unsaturated usable pair */
-    uint8_t est_stage;   /* stage of the pair est came from */
-    uint8_t ch[2];
-    orvs_pair_est_t est;
-    float amp[2];        /* stage-3-equivalent */
-    float noise;         /* variance of amp[0] + amp[1], stage-3-equivalent */
-    float scale;         /* noise / scale: along a unit template (comparable across frames) */
-    float det_amp;       /* rectified: lock-in amplitude in its noise units (detection) */
-} axis_t;
 
-static void choose_stage(const orvs_config_t *cfg, orvs_state_t *st, const fs_frame_t *fs,
-                         uint8_t axis, axis_t *a, uint32_t *status)
-{
-    orvs_pair_scan_t s3, s2;
-    fs_pair_scan(fs, orvs_stage_channel(axis, 3u, 0u), orvs_stage_channel(axis, 3u, 1u),
-                 cfg->sat_low, cfg->sat_high, &s3);
-    fs_pair_scan(fs, orvs_stage_channel(axis, 2u, 0u), orvs_stage_channel(axis, 2u, 1u),
-                 cfg->sat_low, cfg->sat_high, &s2);
-    int u3 = orvs_stage_usable(&s3), u2 = orvs_stage_usable(&s2);
-    memset(a, 0, sizeof *a);
-    if (u3 && !s3.saturated) {
-        a->stage = a->est_stage = 3u;
-        a->usable = 1u;
-    } else if (u2 && !s2.saturated) {
-        a->stage = a->est_stage = 2u;
-        a->usable = 1u;
-    } else if (u3 || u2) {
-        a->est_stage = u2 ? 2u : 3u;  /* saturated everywhere sampled */
-        *status |= axis ? ORVS_ST_SAT_Y : ORVS_ST_SAT_X;
-    } else {
-        /* Nothing usable sampled for this axis: a malformed frame. */
-        *status |= ORVS_ST_BAD_INPUT | (axis ? ORVS_ST_NO_SIGNAL_Y : ORVS_ST_NO_SIGNAL_X);
-    }
-    if (a->est_stage) {
-        a->has_pair = 1u;
-        a->ch[0] = orvs_stage_channel(axis, a->est_stage, 0u);
-        a->ch[1] = orvs_stage_channel(axis, a->est_stage, 1u);
-    }
-    (void)st; /* the next frame's stages: orvs_plan_after_frame (plan.c) */
-}
 
 /* Beacon frequency. Acquisition (no lock): a search over +/- freq_tol. Locked:
  * the phase of the pair sum's fundamental advances by 2 pi f dt between frames,
@@ -215,63 +173,9 @@ static void estimate(const orvs_config_t *cfg, const orvs_state_t *st, const orv
                                                                            : 1.0f;
 }
 
-/* Detection threshold on the SNR for a noise estimate of nu dof. With the noise
- * known, noise alone passes min_snr with probability p = exp(-min_snr^2 / 2)
- * (the amplitude sum of noise is Rayleigh). With the noise estimated from nu
- * dof, SNR^2/2 is F(2, nu) distributed, P(F > x) = (1 + 2x/nu)^(-nu/2); the
- * threshold that keeps the same p is sqrt(nu (exp(min_snr^2 / nu) - 1)). That
- * matters after a reset (power-up, stage change: ~1 dof per frame), where the
- * plain threshold would pass noise alone 20 % of the time in the first frame.
- * Capped at 10 x min_snr so a beacon at SNR > 50 is valid from its first frame;
- * noise alone then still passes in ~2 % of resets (first frame; 1e-3 after). */
-#define NOISE_DOF_MAX 63.0f  /* (2 - a)/a: the smoothing's dof at 1 per frame */
 
-static float det_threshold(const orvs_config_t *cfg, uint16_t frames)
-{
-    float nu = (float)frames;
-    if (nu > NOISE_DOF_MAX)
-        nu = NOISE_DOF_MAX;
-    float cap = 10.0f * cfg->min_snr;
-    if (!(nu >= 1.0f))
-        return cap;
-    float q = cfg->min_snr * cfg->min_snr / nu;
-    if (q > 60.0f)
-        return cap;  /* expf would overflow; the cap is far below anyway */
-    float thr = sqrtf(nu * (fm_expf(q) - 1.0f));
-    return (isfinite(thr) && thr < cap) ? thr : cap;
-}
 
-static float finite_or(float x, float dflt, uint32_t *status)
-{
-    if (isfinite(x))
-        return x;
-    *status |= ORVS_ST_BAD_INPUT;
-    return dflt;
-}
 
-static float snr_of(float a1, float a2, float noise)
-{
-    float s = a1 + a2;
-    if (!(s > 0.0f) || !isfinite(s))
-        return 0.0f;
-    if (!(noise > 0.0f))
-        return SNR_MAX;
-    float r = s / sqrtf(noise);
-    return (isfinite(r) && r < SNR_MAX) ? r : SNR_MAX;
-}
-
-static void bad_config(const orvs_state_t *st, const orvs_config_t *cfg, const orvs_frame_t *f,
-                       orvs_measurement_t *out)
-{
-    memset(out, 0, sizeof *out);
-    out->t_us = f->t0_us;
-    out->seq = st->out_seq;
-    out->status = ORVS_ST_BAD_INPUT | ORVS_ST_NO_SIGNAL_X | ORVS_ST_NO_SIGNAL_Y;
-    out->sigma_x = out->sigma_y = ORVS_SIGMA_MAX;
-    out->estimator = cfg->estimator;
-    out->plan = cfg->plan;
-    out->windows = 1u;
-}
 
 int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
                        orvs_state_t *st, const orvs_frame_t *f, orvs_measurement_t *out)

@@ -9,6 +9,7 @@
 #include "orvs/multi.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 #include "fmath.h"
 #include "harmfit.h"
@@ -18,6 +19,11 @@
 #define TWO_PI 6.28318531f
 #define SHRINK_K 6.0f      /* as demod.c's template: a noise-only harmonic stays out */
 #define VAR_QUANT (1.0f / 12.0f)  /* one-count quantisation, per sample [counts^2] */
+#define MB_WIN_MAX 128  /* cached path: samples per channel window at most (the several-
+                           beacon frames: 2 periods of >= 367 Hz at 23.5 kHz per channel) */
+
+_Static_assert(ORVS_MB_NH == HF_NH_MAX && ORVS_MB_NP == MB_NP_MAX && ORVS_MB_BASES == MB_NB_MAX,
+               "multi.h's orvs_mb_fit_t sizes follow harmfit.h");
 
 typedef struct {
     int nb, np;
@@ -121,7 +127,7 @@ static void chol_solve(int np, const float L[MB_TRI], const float r[], float x[]
 
 typedef struct {
     float coef[MB_NP_MAX];
-    float L[MB_TRI];
+    const float *L;  /* its normal matrix's factor (the caller's buffer or the cache's) */
     int ok;
     uint16_t used;
     int64_t tsum;
@@ -133,13 +139,14 @@ typedef struct {
 
 /* One channel's joint fit over its window in f. */
 static void fit_chan(const orvs_frame_t *f, const hf_chan_t *q, int64_t t_ref, const basis_t *B,
-                     chan_fit_t *cf)
+                     chan_fit_t *cf, float M[MB_TRI])
 {
     float r[MB_NP_MAX];
     const int np = B->np;
     memset(r, 0, sizeof r);
     memset(cf, 0, sizeof *cf);
-    float *M = cf->L;  /* the normal matrix, factored in place */
+    memset(M, 0, MB_TRI * sizeof M[0]);
+    cf->L = M;  /* the normal matrix, factored in place */
     const uint16_t n = hf_n_valid(f);
     uint16_t occ = 0;
     for (uint16_t i = 0; i < n; i++) {
@@ -163,9 +170,40 @@ static void fit_chan(const orvs_frame_t *f, const hf_chan_t *q, int64_t t_ref, c
     }
     if ((int)cf->used < 2 * np || !chol(np, M))
         return;
-    chol_solve(np, cf->L, r, cf->coef);
+    chol_solve(np, M, r, cf->coef);
     cf->ok = 1;
     for (int a = 0; a < np; a++)
+        if (!isfinite(cf->coef[a]))
+            cf->ok = 0;
+}
+
+/* Coefficients x of the window-relative basis (phase 0 at the channel's first
+ * window sample, t0 [ns from t_ref]) into cf's t_ref basis, the per-harmonic
+ * rotations kept for the covariance; ok unless a coefficient is not finite. */
+static void rotate_to_ref(const basis_t *B, int64_t t0, const float x[], chan_fit_t *cf)
+{
+    cf->coef[0] = x[0];
+    cf->rotated = 1u;
+    /* a cos(h w (t - t0)) + b sin(...) in the basis of h w (t - t_ref):
+     * d = -h w t0, (a, b) -> (a cos d + b sin d, -a sin d + b cos d) */
+    for (int k = 0; k < B->nb; k++) {
+        float sd, cd;
+        fm_sincosf(-B->omega[k] * ((float)t0 * 1e-9f), &sd, &cd);
+        const float s2 = 2.0f * sd * cd, c2 = cd * cd - sd * sd;
+        float hc = cd, hs = sd;  /* harmonic h = 1, 3, 5: times e^{2 i d} */
+        for (int h = 0; h < B->nh[k]; h++) {
+            const int i = B->off[k] + 2 * h;
+            cf->rc[i] = hc;
+            cf->rs[i] = hs;
+            cf->coef[i] = x[i] * hc + x[i + 1] * hs;
+            cf->coef[i + 1] = -x[i] * hs + x[i + 1] * hc;
+            const float nc = hc * c2 - hs * s2, ns = hc * s2 + hs * c2;
+            hc = nc;
+            hs = ns;
+        }
+    }
+    cf->ok = 1;
+    for (int a = 0; a < B->np; a++)
         if (!isfinite(cf->coef[a]))
             cf->ok = 0;
 }
@@ -177,13 +215,14 @@ static void fit_chan(const orvs_frame_t *f, const hf_chan_t *q, int64_t t_ref, c
  * one pass over the window; each channel's coefficients are then rotated to the
  * t_ref basis. Same least-squares solution as fit_chan's, for half the work. */
 static void fit_pair_shared(const orvs_frame_t *f, const hf_pair_t *p, const basis_t *B,
-                            chan_fit_t cf[2])
+                            chan_fit_t cf[2], float M[MB_TRI])
 {
     float r[2][MB_NP_MAX];
     const int np = B->np;
     memset(r, 0, sizeof r);
     memset(cf, 0, 2 * sizeof *cf);
-    float *M = cf[0].L;
+    memset(M, 0, MB_TRI * sizeof M[0]);
+    cf[0].L = cf[1].L = M;
     const hf_chan_t *qa = &p->c[0], *qb = &p->c[1];
     const uint16_t m = qa->m;
     const uint32_t step = qa->step_ns;
@@ -217,38 +256,14 @@ static void fit_pair_shared(const orvs_frame_t *f, const hf_pair_t *p, const bas
     }
     if ((int)m < 2 * np || !chol(np, M))
         return;
-    memcpy(cf[1].L, cf[0].L, sizeof cf[0].L);
     for (int c = 0; c < 2; c++) {
         const hf_chan_t *q = &p->c[c];
         const int64_t t0 = (int64_t)q->t_first + (int64_t)q->skip * (int64_t)step - p->t_ref;
         cf[c].used = m;
         cf[c].tsum = (int64_t)m * t0 + (int64_t)step * ((int64_t)m * (m - 1) / 2);
         float x[MB_NP_MAX];
-        chol_solve(np, cf[c].L, r[c], x);
-        cf[c].coef[0] = x[0];
-        cf[c].rotated = 1u;
-        /* a cos(h w (t - t0)) + b sin(...) in the basis of h w (t - t_ref):
-         * d = -h w t0, (a, b) -> (a cos d + b sin d, -a sin d + b cos d) */
-        for (int k = 0; k < B->nb; k++) {
-            float sd, cd;
-            fm_sincosf(-B->omega[k] * ((float)t0 * 1e-9f), &sd, &cd);
-            const float s2 = 2.0f * sd * cd, c2 = cd * cd - sd * sd;
-            float hc = cd, hs = sd;  /* harmonic h = 1, 3, 5: times e^{2 i d} */
-            for (int h = 0; h < B->nh[k]; h++) {
-                const int i = B->off[k] + 2 * h;
-                cf[c].rc[i] = hc;
-                cf[c].rs[i] = hs;
-                cf[c].coef[i] = x[i] * hc + x[i + 1] * hs;
-                cf[c].coef[i + 1] = -x[i] * hs + x[i + 1] * hc;
-                const float nc = hc * c2 - hs * s2, ns = hc * s2 + hs * c2;
-                hc = nc;
-                hs = ns;
-            }
-        }
-        cf[c].ok = 1;
-        for (int a = 0; a < np; a++)
-            if (!isfinite(cf[c].coef[a]))
-                cf[c].ok = 0;
+        chol_solve(np, M, r[c], x);
+        rotate_to_ref(B, t0, x, &cf[c]);
     }
 }
 
@@ -278,12 +293,40 @@ static void inverse_column(int np, const float L[MB_TRI], int off, int col, int 
         W[i][j] = x[off + i];
 }
 
-/* C = block of (M_a^-1 + M_b^-1) over coefficients off .. off + nd - 1. */
-static void cov_block(const chan_fit_t cf[2], int np, int off, int nd, float C[][2 * HF_NH_MAX])
+/* C += R W R^T for a channel fitted in its window basis and rotated to t_ref
+ * (R block diagonal: [[c, s], [-s, c]] per harmonic). */
+static void add_rotated(const chan_fit_t *cf, int off, int nd, const float (*W)[2 * HF_NH_MAX],
+                        float C[][2 * HF_NH_MAX])
+{
+    float RW[2 * HF_NH_MAX][2 * HF_NH_MAX];
+    for (int i = 0; i < nd; i += 2) {
+        const float rc = cf->rc[off + i], rs = cf->rs[off + i];
+        for (int j = 0; j < nd; j++) {
+            RW[i][j] = rc * W[i][j] + rs * W[i + 1][j];
+            RW[i + 1][j] = -rs * W[i][j] + rc * W[i + 1][j];
+        }
+    }
+    for (int j = 0; j < nd; j += 2) {
+        const float rc = cf->rc[off + j], rs = cf->rs[off + j];
+        for (int i = 0; i < nd; i++) {
+            C[i][j] += rc * RW[i][j] + rs * RW[i][j + 1];
+            C[i][j + 1] += -rs * RW[i][j] + rc * RW[i][j + 1];
+        }
+    }
+}
+
+static void zero_block(int nd, float C[][2 * HF_NH_MAX])
 {
     for (int j = 0; j < nd; j++)
         for (int i = 0; i < nd; i++)
             C[i][j] = 0.0f;
+}
+
+/* C = block of (M_a^-1 + M_b^-1) over coefficients off .. off + nd - 1, from
+ * each channel's factor (the general path). */
+static void cov_block(const chan_fit_t cf[2], int np, int off, int nd, float C[][2 * HF_NH_MAX])
+{
+    zero_block(nd, C);
     float W[2 * HF_NH_MAX][2 * HF_NH_MAX];
     for (int c = 0; c < 2; c++) {
         if (c == 0 || !cf[c].rotated) {  /* a shared fit: one inverse for both */
@@ -296,23 +339,17 @@ static void cov_block(const chan_fit_t cf[2], int np, int off, int nd, float C[]
                     C[i][j] += W[i][j];
             continue;
         }
-        /* R W R^T with R block diagonal: [[c, s], [-s, c]] per harmonic */
-        float RW[2 * HF_NH_MAX][2 * HF_NH_MAX];
-        for (int i = 0; i < nd; i += 2) {
-            const float rc = cf[c].rc[off + i], rs = cf[c].rs[off + i];
-            for (int j = 0; j < nd; j++) {
-                RW[i][j] = rc * W[i][j] + rs * W[i + 1][j];
-                RW[i + 1][j] = -rs * W[i][j] + rc * W[i + 1][j];
-            }
-        }
-        for (int j = 0; j < nd; j += 2) {
-            const float rc = cf[c].rc[off + j], rs = cf[c].rs[off + j];
-            for (int i = 0; i < nd; i++) {
-                C[i][j] += rc * RW[i][j] + rs * RW[i][j + 1];
-                C[i][j + 1] += -rs * RW[i][j] + rc * RW[i][j + 1];
-            }
-        }
+        add_rotated(&cf[c], off, nd, (const float (*)[2 * HF_NH_MAX])W, C);
     }
+}
+
+/* The same from the cached fit's window-basis block W (the loop's path). */
+static void cov_cached(const chan_fit_t cf[2], int off, int nd, const float (*W)[2 * HF_NH_MAX],
+                       float C[][2 * HF_NH_MAX])
+{
+    zero_block(nd, C);
+    add_rotated(&cf[0], off, nd, W, C);
+    add_rotated(&cf[1], off, nd, W, C);
 }
 
 static float quad_form(const float C[][2 * HF_NH_MAX], const float u[], int nd)
@@ -325,7 +362,9 @@ static float quad_form(const float C[][2 * HF_NH_MAX], const float u[], int nd)
 }
 
 /* One beacon's amplitudes and noise from the two channels' joint coefficients. */
-static float beacon_estimate(const chan_fit_t cf[2], const basis_t *B, int k, orvs_pair_est_t *o)
+/* C: the beacon's coefficient covariance block (cov_block or cov_cached). */
+static float beacon_estimate(const chan_fit_t cf[2], const basis_t *B, int k,
+                             const float C[][2 * HF_NH_MAX], orvs_pair_est_t *o)
 {
     const int off = B->off[k], nh = B->nh[k], nd = 2 * nh;
     float T[2 * HF_NH_MAX], D[2 * HF_NH_MAX];
@@ -338,8 +377,6 @@ static float beacon_estimate(const chan_fit_t cf[2], const basis_t *B, int k, or
     const float t1 = sqrtf(T[0] * T[0] + T[1] * T[1]);
     if (!(t2 > 1e-20f) || !isfinite(t2) || !(t1 > 0.0f))
         return 0.0f;
-    float C[2 * HF_NH_MAX][2 * HF_NH_MAX];
-    cov_block(cf, B->np, off, nd, C);
 
     /* Per-sample noise variance of one channel from the fundamental's difference
      * orthogonal to the sum's fundamental: pure noise whatever the waveform and
@@ -392,11 +429,10 @@ static float beacon_estimate(const chan_fit_t cf[2], const basis_t *B, int k, or
 
 /* Largest power of the guard comb's harmonics in the pair sum, scaled so that its
  * mean in noise alone is the per-sample noise variance of one channel [counts^2]. */
-static float guard_power(const chan_fit_t cf[2], const basis_t *B, int k)
+static float guard_power(const chan_fit_t cf[2], const basis_t *B, int k,
+                         const float C[][2 * HF_NH_MAX])
 {
-    const int off = B->off[k], nh = B->nh[k], nd = 2 * nh;
-    float C[2 * HF_NH_MAX][2 * HF_NH_MAX];
-    cov_block(cf, B->np, off, nd, C);
+    const int off = B->off[k], nh = B->nh[k];
     float best = 0.0f;
     for (int h = 0; h < nh; h++) {
         const float gr = cf[0].coef[off + 2 * h] + cf[1].coef[off + 2 * h];
@@ -410,6 +446,264 @@ static float guard_power(const chan_fit_t cf[2], const basis_t *B, int k)
 }
 
 
+/* The fit's window-basis constants for B over m samples every step_ns (the
+ * cached path): the normal matrix summed over the window's basis (phasors
+ * advanced by rotation, as fit_pair_shared), factored; each basis entry's block
+ * of the inverse; per harmonic line the Goertzel constants. */
+static void fit_build(const basis_t *B, uint16_t m, uint32_t step, orvs_mb_fit_t *g)
+{
+    const int np = B->np;
+    memset(g, 0, offsetof(orvs_mb_fit_t, rebuilds));
+    g->valid = 1u;
+    g->nb = (uint8_t)B->nb;
+    g->np = (uint8_t)np;
+    g->m = m;
+    g->step_ns = step;
+    for (int k = 0; k < B->nb; k++) {
+        g->nh[k] = (uint8_t)B->nh[k];
+        g->off[k] = (uint8_t)B->off[k];
+        g->omega[k] = B->omega[k];
+    }
+    float *M = g->L;
+    float zr[MB_NB_MAX], zi[MB_NB_MAX], wr[MB_NB_MAX], wi[MB_NB_MAX];
+    for (int k = 0; k < B->nb; k++) {
+        zr[k] = 1.0f;
+        zi[k] = 0.0f;
+        fm_sincosf(B->omega[k] * ((float)step * 1e-9f), &wi[k], &wr[k]);
+    }
+    for (uint16_t j = 0; j < m; j++) {
+        float b[MB_NP_MAX];
+        basis_from(B, zr, zi, b);
+        for (int k = 0; k < B->nb; k++) {
+            const float nr = zr[k] * wr[k] - zi[k] * wi[k], ni = zr[k] * wi[k] + zi[k] * wr[k];
+            const float gn = 1.5f - 0.5f * (nr * nr + ni * ni);  /* keep |z| = 1 */
+            zr[k] = nr * gn;
+            zi[k] = ni * gn;
+        }
+        for (int a = 0; a < np; a++) {
+            float *row = &M[TRI(a, 0)];
+            for (int c = 0; c <= a; c++)
+                row[c] += b[a] * b[c];
+        }
+    }
+    g->rebuilds++;
+    if ((int)m < 2 * np || !chol(np, M))
+        return;
+    for (int k = 0; k < B->nb; k++) {
+        const int nd = 2 * B->nh[k];
+        for (int j = 0; j < nd; j++)
+            inverse_column(np, g->L, B->off[k], B->off[k] + j, nd, g->W[k], j);
+        for (int h = 0; h < B->nh[k]; h++) {
+            /* line h w step; Reinsch's form by the sign of its cosine (both
+             * forms keep the small terms that 2 cos ~ +/-2 loses in float) */
+            const float ph = (float)hf_harm[h] * B->omega[k] * ((float)step * 1e-9f);
+            float sp, cp, sh, ch, se, ce;
+            fm_sincosf(ph, &sp, &cp);
+            fm_sincosf(0.5f * ph, &sh, &ch);
+            fm_sincosf(ph * (float)(m - 1u), &se, &ce);
+            g->g_c[k][h] = cp;
+            g->g_s[k][h] = sp;
+            g->g_er[k][h] = ce;
+            g->g_ei[k][h] = se;
+            g->g_form[k][h] = cp > 0.0f ? 1u : 2u;
+            g->g_lam[k][h] = cp > 0.0f ? -4.0f * sh * sh : 4.0f * ch * ch;
+        }
+    }
+    g->ok = 1u;
+}
+
+static int fit_matches(const basis_t *B, uint16_t m, uint32_t step, const orvs_mb_fit_t *g)
+{
+    if (!g->valid || g->nb != (uint8_t)B->nb || g->np != (uint8_t)B->np || g->m != m ||
+        g->step_ns != step)
+        return 0;
+    for (int k = 0; k < B->nb; k++)
+        if (g->nh[k] != (uint8_t)B->nh[k] || g->omega[k] != B->omega[k])
+            return 0;
+    return 1;
+}
+
+/* sum_j y_j {cos, sin}(h w step j) over the window for every line of g, by
+ * Goertzel's recurrence (one multiply, three adds per sample and line), into
+ * the window-basis right-hand side r (r[0] the sum). */
+static void fit_rhs(const orvs_mb_fit_t *g, const float *y, uint16_t m, float r[MB_NP_MAX])
+{
+    float sy = 0.0f;
+    for (uint16_t j = 0; j < m; j++)
+        sy += y[j];
+    r[0] = sy;
+    for (int k = 0; k < g->nb; k++) {
+        for (int h = 0; h < g->nh[k]; h++) {
+            const float lam = g->g_lam[k][h];
+            float u = 0.0f, d = 0.0f, u2;
+            if (g->g_form[k][h] == 1u) {
+                for (uint16_t j = 0; j < m; j++) {
+                    d = lam * u + d + y[j];
+                    u = d + u;
+                }
+                u2 = u - d;  /* u_{m-2} */
+            } else {
+                for (uint16_t j = 0; j < m; j++) {
+                    d = lam * u - d + y[j];
+                    u = d - u;
+                }
+                u2 = d - u;
+            }
+            /* A = u_{m-1} - e^{i ph} u_{m-2} (its real part without the
+             * cancellation of u - cos ph u2); the sum = e^{i ph (m-1)} A */
+            const float Ar = (g->g_form[k][h] == 1u) ? -0.5f * lam * u + g->g_c[k][h] * d
+                                                     : 0.5f * lam * u - g->g_c[k][h] * d;
+            const float Ai = -g->g_s[k][h] * u2;
+            const float er = g->g_er[k][h], ei = g->g_ei[k][h];
+            const int i = g->off[k] + 2 * h;
+            r[i] = er * Ar - ei * Ai;
+            r[i + 1] = er * Ai + ei * Ar;
+        }
+    }
+}
+
+/* The cached path's fit of both channels (uniform, strided, same step and m). */
+static void fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const basis_t *B,
+                            const orvs_mb_fit_t *g, chan_fit_t cf[2])
+{
+    const int np = B->np;
+    const uint16_t m = p->c[0].m;
+    const uint32_t step = p->c[0].step_ns;
+    for (int c = 0; c < 2; c++) {
+        const hf_chan_t *q = &p->c[c];
+        memset(&cf[c], 0, sizeof cf[c]);
+        float y[MB_WIN_MAX];
+        const orvs_sample_t *s = &f->s[q->first_idx + (uint32_t)q->skip * q->idx_stride];
+        for (uint16_t j = 0; j < m; j++)
+            y[j] = (float)s[(uint32_t)j * q->idx_stride].value - q->mean;
+        float r[MB_NP_MAX], x[MB_NP_MAX];
+        memset(r, 0, sizeof r);
+        fit_rhs(g, y, m, r);
+        chol_solve(np, g->L, r, x);
+        const int64_t t0 = (int64_t)q->t_first + (int64_t)q->skip * (int64_t)step - p->t_ref;
+        cf[c].used = m;
+        cf[c].tsum = (int64_t)m * t0 + (int64_t)step * ((int64_t)m * (m - 1) / 2);
+        rotate_to_ref(B, t0, x, &cf[c]);
+    }
+}
+
+/* What both entry points share: the pair's scan, every beacon's basis entry
+ * (map[k] its index, -1 when the beacon cannot be fitted), the window (whole
+ * periods of the lowest beacon) and the guard comb (*guard its index or -1).
+ * Returns 0 when nothing can be fitted (out[] then cleared estimates). */
+static int setup(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a, uint8_t ch_b,
+                 int n_beacons, const float freqs_hz[], uint16_t sat_low, uint16_t sat_high,
+                 orvs_pair_est_t out[], hf_pair_t *p, basis_t *B, int map[], int *guard)
+{
+    if (fs != NULL)
+        hf_pair_from_scan(fs, ch_a, ch_b, sat_low, sat_high, p);
+    else
+        hf_pair_scan(f, ch_a, ch_b, sat_low, sat_high, p);
+    for (int k = 0; k < n_beacons; k++) {
+        memset(&out[k], 0, sizeof out[k]);
+        out[k].freq_hz = freqs_hz[k];
+        out[k].noise_scale = 1.0f;
+        out[k].saturated = p->saturated;
+        out[k].t_ref_ns = (uint32_t)p->t_ref;
+    }
+    *guard = -1;
+    if (p->c[0].n == 0u || p->c[1].n == 0u)
+        return 0;
+    float d0 = chan_spacing_s(&p->c[0]), d1 = chan_spacing_s(&p->c[1]);
+    const float d = d0 > d1 ? d0 : d1;
+    memset(B, 0, sizeof *B);
+    B->np = 1;
+    for (int k = 0; k < n_beacons; k++) {
+        map[k] = -1;
+        const float fq = freqs_hz[k];
+        if (!(fq > 0.0f) || !isfinite(fq) || !(d > 0.0f) || !(fq * d < 0.4f))
+            continue;
+        map[k] = B->nb;
+        B->nh[B->nb] = usable_harmonics(fq, d);
+        B->off[B->nb] = B->np;
+        B->omega[B->nb] = TWO_PI * fq;
+        B->np += 2 * B->nh[B->nb];
+        B->nb++;
+    }
+    if (B->nb == 0)
+        return 0;
+    /* Window: whole periods of the lowest beacon. With a plan locked to the
+     * per-channel rate (README, "Several beacons") every beacon's lines, aliases
+     * included, are then orthogonal over it. */
+    float fmin = 0.0f;
+    for (int k = 0; k < n_beacons; k++)
+        if (map[k] >= 0 && (fmin == 0.0f || freqs_hz[k] < fmin))
+            fmin = freqs_hz[k];
+    hf_select_window(p, fmin);
+    /* Guard comb: odd multiples of fmin / 2, between every beacon's lines and, over
+     * an even number of fmin periods, orthogonal to them. A stationary window
+     * leaves it at the noise; a beacon switching on or off inside the window
+     * spreads sidebands into it (README, "Identity"). */
+    const float per = (float)p->c[0].m * d0 * fmin;
+    const int nper = (int)(per + 0.5f);
+    if (nper >= 2 && (nper % 2) == 0 && fabsf(per - (float)nper) < 0.05f) {
+        *guard = B->nb;
+        B->nh[*guard] = usable_harmonics(0.5f * fmin, d);
+        B->off[*guard] = B->np;
+        B->omega[*guard] = TWO_PI * 0.5f * fmin;
+        B->np += 2 * B->nh[*guard];
+        B->nb++;
+    }
+    return 1;
+}
+
+/* Per beacon its estimate from the fitted channels, and the guard power; the
+ * covariance from each channel's factor (finish) or the cached fit's inverse
+ * blocks (finish_cached: its own function, so the loop's stack never carries
+ * the general path's inverse columns). */
+static void estimate_one(const chan_fit_t cf[2], const basis_t *B, const hf_pair_t *p, int k,
+                         const float C[][2 * HF_NH_MAX], orvs_pair_est_t *o)
+{
+    const uint16_t nu = (uint16_t)(cf[0].used + cf[1].used);
+    (void)beacon_estimate(cf, B, k, C, o);
+    o->n[0] = cf[0].used;
+    o->n[1] = cf[1].used;
+    o->t_centre_ns = nu ? (float)(p->t_ref + (cf[0].tsum + cf[1].tsum) / (int64_t)nu) : 0.0f;
+}
+
+static float finish(const chan_fit_t cf[2], const basis_t *B, const hf_pair_t *p, int n_beacons,
+                    const int map[], int guard, orvs_pair_est_t out[])
+{
+    if (!cf[0].ok || !cf[1].ok)
+        return 0.0f;
+    float C[2 * HF_NH_MAX][2 * HF_NH_MAX];
+    for (int k = 0; k < n_beacons; k++) {
+        if (map[k] < 0)
+            continue;
+        cov_block(cf, B->np, B->off[map[k]], 2 * B->nh[map[k]], C);
+        estimate_one(cf, B, p, map[k], (const float (*)[2 * HF_NH_MAX])C, &out[k]);
+    }
+    if (guard < 0)
+        return 0.0f;
+    cov_block(cf, B->np, B->off[guard], 2 * B->nh[guard], C);
+    return guard_power(cf, B, guard, (const float (*)[2 * HF_NH_MAX])C);
+}
+
+static float finish_cached(const chan_fit_t cf[2], const basis_t *B, const hf_pair_t *p,
+                           int n_beacons, const int map[], int guard, const orvs_mb_fit_t *g,
+                           orvs_pair_est_t out[])
+{
+    if (!cf[0].ok || !cf[1].ok)
+        return 0.0f;
+    float C[2 * HF_NH_MAX][2 * HF_NH_MAX];
+    for (int k = 0; k < n_beacons; k++) {
+        if (map[k] < 0)
+            continue;
+        const int j = map[k];
+        cov_cached(cf, B->off[j], 2 * B->nh[j], (const float (*)[2 * HF_NH_MAX])g->W[j], C);
+        estimate_one(cf, B, p, j, (const float (*)[2 * HF_NH_MAX])C, &out[k]);
+    }
+    if (guard < 0)
+        return 0.0f;
+    cov_cached(cf, B->off[guard], 2 * B->nh[guard], (const float (*)[2 * HF_NH_MAX])g->W[guard], C);
+    return guard_power(cf, B, guard, (const float (*)[2 * HF_NH_MAX])C);
+}
+
 float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, int n_beacons,
                               const float freqs_hz[], uint16_t sat_low, uint16_t sat_high,
                               orvs_pair_est_t out[])
@@ -419,80 +713,51 @@ float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
     if (n_beacons > ORVS_MB_MAX)
         n_beacons = ORVS_MB_MAX;
     hf_pair_t p;
-    hf_pair_scan(f, ch_a, ch_b, sat_low, sat_high, &p);
-    for (int k = 0; k < n_beacons; k++) {
-        memset(&out[k], 0, sizeof out[k]);
-        out[k].freq_hz = freqs_hz[k];
-        out[k].noise_scale = 1.0f;
-        out[k].saturated = p.saturated;
-        out[k].t_ref_ns = (uint32_t)p.t_ref;
-    }
-    if (p.c[0].n == 0u || p.c[1].n == 0u)
-        return 0.0f;
-    float d0 = chan_spacing_s(&p.c[0]), d1 = chan_spacing_s(&p.c[1]);
-    const float d = d0 > d1 ? d0 : d1;
     basis_t B;
-    memset(&B, 0, sizeof B);
-    int map[ORVS_MB_MAX];
-    B.np = 1;
-    for (int k = 0; k < n_beacons; k++) {
-        map[k] = -1;
-        const float fq = freqs_hz[k];
-        if (!(fq > 0.0f) || !isfinite(fq) || !(d > 0.0f) || !(fq * d < 0.4f))
-            continue;
-        map[k] = B.nb;
-        B.nh[B.nb] = usable_harmonics(fq, d);
-        B.off[B.nb] = B.np;
-        B.omega[B.nb] = TWO_PI * fq;
-        B.np += 2 * B.nh[B.nb];
-        B.nb++;
-    }
-    if (B.nb == 0)
+    int map[ORVS_MB_MAX], guard;
+    if (!setup(f, NULL, ch_a, ch_b, n_beacons, freqs_hz, sat_low, sat_high, out, &p, &B, map,
+               &guard))
         return 0.0f;
-    /* Window: whole periods of the lowest beacon. With a plan locked to the
-     * per-channel rate (README, "Several beacons") every beacon's lines, aliases
-     * included, are then orthogonal over it. */
-    float fmin = 0.0f;
-    for (int k = 0; k < n_beacons; k++)
-        if (map[k] >= 0 && (fmin == 0.0f || freqs_hz[k] < fmin))
-            fmin = freqs_hz[k];
-    hf_select_window(&p, fmin);
-    /* Guard comb: odd multiples of fmin / 2, between every beacon's lines and, over
-     * an even number of fmin periods, orthogonal to them. A stationary window
-     * leaves it at the noise; a beacon switching on or off inside the window
-     * spreads sidebands into it (README, "Identity"). */
-    int guard = -1;
-    const float per = (float)p.c[0].m * d0 * fmin;
-    const int nper = (int)(per + 0.5f);
-    if (nper >= 2 && (nper % 2) == 0 && fabsf(per - (float)nper) < 0.05f) {
-        guard = B.nb;
-        B.nh[guard] = usable_harmonics(0.5f * fmin, d);
-        B.off[guard] = B.np;
-        B.omega[guard] = TWO_PI * 0.5f * fmin;
-        B.np += 2 * B.nh[guard];
-        B.nb++;
-    }
     chan_fit_t cf[2];
+    float L[2][MB_TRI];
     const hf_chan_t *qa = &p.c[0], *qb = &p.c[1];
     if (qa->uniform && qb->uniform && qa->strided && qb->strided && qa->step_ns == qb->step_ns &&
         qa->m == qb->m && qa->step_ns > 0u) {
-        fit_pair_shared(f, &p, &B, cf);
+        fit_pair_shared(f, &p, &B, cf, L[0]);
     } else {
         for (int c = 0; c < 2; c++)
-            fit_chan(f, &p.c[c], p.t_ref, &B, &cf[c]);
+            fit_chan(f, &p.c[c], p.t_ref, &B, &cf[c], L[c]);
     }
-    if (!cf[0].ok || !cf[1].ok)
+    return finish(cf, &B, &p, n_beacons, map, guard, out);
+}
+
+float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a,
+                                  uint8_t ch_b, int n_beacons, const float freqs_hz[],
+                                  uint16_t sat_low, uint16_t sat_high, orvs_mb_fit_t *fit,
+                                  orvs_pair_est_t out[])
+{
+    if (n_beacons < 1)
         return 0.0f;
-    const uint16_t nu = (uint16_t)(cf[0].used + cf[1].used);
-    for (int k = 0; k < n_beacons; k++) {
-        if (map[k] < 0)
-            continue;
-        (void)beacon_estimate(cf, &B, map[k], &out[k]);
-        out[k].n[0] = cf[0].used;
-        out[k].n[1] = cf[1].used;
-        out[k].t_centre_ns = nu ? (float)(p.t_ref + (cf[0].tsum + cf[1].tsum) / (int64_t)nu) : 0.0f;
-    }
-    if (guard < 0)
+    if (n_beacons > ORVS_MB_MAX)
+        n_beacons = ORVS_MB_MAX;
+    hf_pair_t p;
+    basis_t B;
+    int map[ORVS_MB_MAX], guard;
+    if (!setup(f, fs, ch_a, ch_b, n_beacons, freqs_hz, sat_low, sat_high, out, &p, &B, map,
+               &guard))
         return 0.0f;
-    return guard_power(cf, &B, guard);
+    const hf_chan_t *qa = &p.c[0], *qb = &p.c[1];
+    const uint16_t nvf = hf_n_valid(f);
+    if (!(qa->uniform && qb->uniform && qa->strided && qb->strided && qa->step_ns == qb->step_ns &&
+          qa->m == qb->m && qa->step_ns > 0u && qa->m <= MB_WIN_MAX &&
+          (uint32_t)qa->first_idx + (uint32_t)(qa->n - 1u) * qa->idx_stride < nvf &&
+          (uint32_t)qb->first_idx + (uint32_t)(qb->n - 1u) * qb->idx_stride < nvf))
+        return -1.0f;
+    if (!fit_matches(&B, qa->m, qa->step_ns, fit))
+        fit_build(&B, qa->m, qa->step_ns, fit);
+    if (!fit->ok)
+        return 0.0f;
+    chan_fit_t cf[2];
+    fit_pair_cached(f, &p, &B, fit, cf);
+    return finish_cached(cf, &B, &p, n_beacons, map, guard, fit, out);
 }

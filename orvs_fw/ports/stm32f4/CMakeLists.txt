@@ -82,4 +82,5 @@ target_include_directories(orvs_core_bench PRIVATE src)
 target_link_libraries(orvs_core_bench PRIVATE orvs_app orvs_core orvs_warnings m)
 target_link_options(orvs_core_bench PRIVATE -T${ORVS_LD} -nostartfiles
                     -Wl,--entry=orvs_bench_iteration -Wl,-u,orvs_bench_init -Wl,-u,g_bench_frame
-                    -Wl,-u,orvs_bench_multi -Wl,-u,g_bench_freqs)
+                    -Wl,-u,orvs_bench_multi -Wl,-u,g_bench_freqs
+                    -Wl,-u,orvs_bench_beacons_init -Wl,-u,orvs_bench_beacons_iteration)

@@ -12,6 +12,7 @@
 #include "orvs/framescan.h"
 #include "orvs/caltable.h"
 #include "orvs/status.h"
+#include "orvs/multi.h"
 
 typedef struct {
     uint64_t t_us;         /* time of the measurement: centre of its samples, us since boot */
@@ -53,6 +54,10 @@ typedef struct {
     uint32_t acc_status;
     uint8_t acc_stage[2];
     uint8_t _pad[2];
+    /* added after the first API: */
+    float fit_hz;           /* the frequency the joint fit uses: follows freq_hz in steps
+                               (the cached factorisation is rebuilt on a step) */
+    float trk_info;         /* information of freq_hz [1/Hz^2]: 1/sqrt of it, its 1-sigma */
 } orvs_beacon_state_t;
 
 /* The several-beacon mode's state: one orvs_beacon_state_t per table entry (same
@@ -71,6 +76,8 @@ typedef struct {
     float acc_dt_us, acc_skew_us;
     uint32_t acc_samples;
     orvs_beacon_table_t table; /* the table b[] belongs to */
+    /* added after the first API: */
+    orvs_mb_fit_t fit;      /* the joint fit's factorisation, shared by both axes */
 } orvs_beacons_state_t;
 
 typedef struct {

@@ -9,6 +9,7 @@
 #include "orvs/demod.h"
 #include "orvs/frame.h"
 #include "orvs/config.h"  /* ORVS_MB_MAX */
+#include "orvs/framescan.h"
 
 /* Joint lock-in of n_beacons (1..ORVS_MB_MAX) beacons at freqs_hz[] over all the
  * pair's samples (the whole window, each sample at its true time): per channel
@@ -30,5 +31,45 @@
 float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, int n_beacons,
                               const float freqs_hz[], uint16_t sat_low, uint16_t sat_high,
                               orvs_pair_est_t out[]);
+
+/* The joint fit's window-basis factorisation, kept across frames by the
+ * measurement loop (orvs_beacons_state_t): for a uniformly strided pair (the
+ * simultaneous plan) the normal matrix depends only on the fit frequencies, the
+ * window length m and the sample step, so it is factored once, with each
+ * beacon's block of its inverse (the coefficient covariance) and the Goertzel
+ * constants of every harmonic line, and reused while those stay the same
+ * (README "Several beacons", cost). Opaque to callers: zero it to start. */
+#define ORVS_MB_BASES (ORVS_MB_MAX + 1)          /* the beacons and the guard comb */
+#define ORVS_MB_NH 3                             /* odd harmonics 1, 3, 5 (harmfit.h) */
+#define ORVS_MB_NP (1 + 2 * ORVS_MB_NH * ORVS_MB_BASES)
+#define ORVS_MB_TRI ((ORVS_MB_NP * (ORVS_MB_NP + 1)) / 2)
+typedef struct {
+    uint8_t valid, ok, nb, np;
+    uint8_t nh[ORVS_MB_BASES], off[ORVS_MB_BASES];
+    uint16_t m;
+    uint32_t step_ns;
+    float omega[ORVS_MB_BASES];                  /* rad/s of each basis entry */
+    float L[ORVS_MB_TRI];                        /* Cholesky factor, packed lower */
+    float W[ORVS_MB_BASES][2 * ORVS_MB_NH][2 * ORVS_MB_NH]; /* M^-1 blocks, window basis */
+    float g_lam[ORVS_MB_BASES][ORVS_MB_NH];      /* Goertzel (Reinsch) per line */
+    float g_c[ORVS_MB_BASES][ORVS_MB_NH], g_s[ORVS_MB_BASES][ORVS_MB_NH];
+    float g_er[ORVS_MB_BASES][ORVS_MB_NH], g_ei[ORVS_MB_BASES][ORVS_MB_NH];
+    uint8_t g_form[ORVS_MB_BASES][ORVS_MB_NH];   /* 1: cos h w step > 0, 2: otherwise */
+    uint8_t _pad[1];
+    uint32_t rebuilds;                           /* factorisations made (a cost counter) */
+} orvs_mb_fit_t;
+
+/* orvs_demod_lockin_multi on a frame already scanned (fs: its scan, or NULL to
+ * scan it here) through the cached factorisation *fit (not NULL; rebuilt when
+ * the beacons' frequencies, the window or the step changed): the measurement
+ * loop's path. Same estimates as orvs_demod_lockin_multi up to float rounding
+ * (the right-hand side by Goertzel's recurrence instead of the rotated basis).
+ * Only for a pair whose two channels are uniformly sampled at one step with
+ * windows of equal length <= 128 samples (the simultaneous plan's frames):
+ * otherwise it fits nothing and returns -1 (out[] cleared). */
+float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a,
+                                  uint8_t ch_b, int n_beacons, const float freqs_hz[],
+                                  uint16_t sat_low, uint16_t sat_high, orvs_mb_fit_t *fit,
+                                  orvs_pair_est_t out[]);
 
 #endif

@@ -19,9 +19,11 @@ enum orvs_status_bit {
     ORVS_ST_CLOCK_FALLBACK= 1u << 9,  /* port: HSE failed, running from HSI (timing off spec) */
     /* several beacons (orvs_process_frame_beacons), per beacon; never set in the
      * single-beacon mode: */
-    ORVS_ST_SWITCHING     = 1u << 10, /* a beacon switched on or off inside the window (the
-                                         guard comb tripped): this beacon's affected axes are
-                                         also NO_SIGNAL, so the mask below covers it */
+    ORVS_ST_SWITCHING     = 1u << 10, /* a beacon switched on or off inside a window of this
+                                         measurement (the guard comb tripped): that window was
+                                         left out of every beacon's average on that axis, so
+                                         no beacon gets a window in which another was seen;
+                                         NO_SIGNAL where nothing was left (the mask covers it) */
     ORVS_ST_FREQ_UNLOCKED = 1u << 11  /* this beacon's frequency not tracked yet: fitted at
                                          the table's nominal (within its tol); informational */
 };

@@ -7,6 +7,7 @@
  * orvs_app_on_frame (core + MAVLink packing), the 1 Hz tick. The output bytes are counted, not sent. */
 #include <stdint.h>
 #include "orvs/multi.h"
+#include "orvs/measure.h"
 #include "orvs_board.h"
 #include "orvs_app/app.h"
 #include "usart.h"
@@ -14,6 +15,8 @@
 void orvs_bench_init(uint32_t estimator, uint32_t plan);
 void orvs_bench_iteration(void);
 void orvs_bench_multi(uint32_t n_beacons);
+void orvs_bench_beacons_init(uint32_t n_beacons, uint32_t windows_averaged);
+void orvs_bench_beacons_iteration(void);
 
 static orvs_app_t g_app;
 static orvs_app_io_t g_io;
@@ -68,4 +71,32 @@ void orvs_bench_multi(uint32_t n_beacons)
     g += orvs_demod_lockin_multi(&g_bench_frame, 3u, 4u, (int)n_beacons, g_bench_freqs,
                                  ORVS_BOARD_SAT_LOW, ORVS_BOARD_SAT_HIGH, g_bench_est[1]);
     g_bench_guard = g;
+}
+
+/* Several beacons through the measurement loop (core/README.md "Several
+ * beacons"): a beacon table of n_beacons at g_bench_freqs (ids 1..n), then per
+ * frame what the pipelined port does with it in the core, orvs_frame_acquired
+ * and orvs_process_frame_beacons (the app's MAVLink packing is not in it). */
+static orvs_config_t g_mb_cfg;
+static orvs_state_t g_mb_st;
+static orvs_measurement_t g_mb_out[ORVS_MB_MAX];
+
+void orvs_bench_beacons_init(uint32_t n_beacons, uint32_t windows_averaged)
+{
+    orvs_config_default(&g_mb_cfg);
+    g_mb_cfg.windows_averaged = (uint8_t)windows_averaged;
+    g_mb_cfg.beacons.n = (uint8_t)n_beacons;
+    for (uint32_t b = 0; b < n_beacons && b < ORVS_MB_MAX; b++) {
+        g_mb_cfg.beacons.id[b] = (uint8_t)(b + 1u);
+        g_mb_cfg.beacons.freq_hz[b] = g_bench_freqs[b];
+    }
+    orvs_state_init(&g_mb_cfg, &g_mb_st);
+}
+
+void orvs_bench_beacons_iteration(void)
+{
+    orvs_frame_acquired(&g_mb_cfg, &g_mb_st, &g_bench_frame);
+    int k = orvs_process_frame_beacons(&g_mb_cfg, 0, &g_mb_st, &g_bench_frame, g_mb_out);
+    g_bench_meas = (uint32_t)k;
+    g_bench_bytes = g_mb_st.mb.fit.rebuilds;
 }

@@ -28,10 +28,20 @@ Example (every key but the beacon positions has a default)::
     pitch_deg = 0.55
     yaw_deg = 0.58
 
-    [gps]
-    drift_rate_mps = 0.4       # thesis 7.4 (LEA-6H while stationary)
+    [gps]                      # the receiver's error model (orvs_validate/error_model.py)
+    grade = "thesis"           # "rtk", "cots" or "thesis": the defaults of the four keys below
+                               # (not given: the grade nearest offset_sigma_m; thesis without it)
+    drift_rate_mps = 0.4       # per-pass velocity error, 1-sigma (thesis 7.4: LEA-6H while stationary)
     latency_s = 0.1
     offset_sigma_m = 5.0       # absolute error, 1-sigma per axis: the verdict's GPS term (RTK: 0.02)
+    noise_m = 0.2              # per-fix error beyond a pass's offset and drift, 1-sigma per axis
+    noise_corr_s = 2.0         # its correlation time (first-order Gauss-Markov)
+
+    [estimate]                 # the attitude estimate's error beyond a constant bias (Gauss-Markov)
+    wander_deg = [0.05, 0.05, 0.15]   # slow wander, 1-sigma roll, pitch, yaw
+    wander_corr_s = 60.0
+    noise_deg = [0.01, 0.01, 0.03]    # fast noise, 1-sigma roll, pitch, yaw
+    noise_corr_s = 0.1
 
     [time]                     # sensor clock -> autopilot clock, if known
     # sensor_offset_s = 1.37   # t_autopilot = offset + (1 + drift_ppm 1e-6) t_sensor
@@ -64,6 +74,24 @@ import numpy as np
 
 from orvs.errors import OrvsError
 
+# Each GPS grade's error model, the defaults of the survey's [gps] keys (and the
+# beacon planner's grades): per-pass offset (offset_sigma_m, 1-sigma per axis) and
+# velocity error (drift_rate_mps), and the per-fix error beyond them (noise_m, a
+# first-order Gauss-Markov process with correlation time noise_corr_s). "cots": a
+# u-blox M8-class receiver, 2.5 m CEP (NEO-M8 data sheet UBX-15031086), whose error
+# is a slowly varying bias (an Ornstein-Uhlenbeck process fits stationary L1 GPS far
+# better than white noise: Soundy et al., Sensors 20(21) 6050, 2020): 3 m absolute,
+# 0.1 m/s drift over a pass, and the roughness a pass's offset + drift cannot follow
+# (its diffusion, 2 sigma^2 / tau = 0.017 m^2/s for a 1 m, 120 s wander, is
+# 0.13 m over 2 s). "thesis": the thesis 7.4 receiver (LEA-6H, drift "as high as
+# 0.4 m/s"), 5 m absolute; its roughness a 0.2 m/sqrt(s) random walk's (0.2 m
+# over 2 s). "rtk": 2 cm, 0.01 m/s, 2 cm per fix.
+GPS_GRADE_DEFAULTS: dict[str, dict[str, float]] = {
+    "rtk": {"offset_sigma_m": 0.02, "drift_rate_mps": 0.01, "noise_m": 0.02, "noise_corr_s": 0.2},
+    "cots": {"offset_sigma_m": 3.0, "drift_rate_mps": 0.1, "noise_m": 0.13, "noise_corr_s": 2.0},
+    "thesis": {"offset_sigma_m": 5.0, "drift_rate_mps": 0.4, "noise_m": 0.2, "noise_corr_s": 2.0},
+}
+
 # section -> key -> (type, default or REQUIRED)
 REQUIRED = object()
 SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], object]]] = {
@@ -86,9 +114,18 @@ SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], object]]] = {
         "yaw_deg": ((int, float), 0.58),
     },
     "gps": {
-        "drift_rate_mps": ((int, float), 0.4),
+        "grade": (str, None),  # None: the grade nearest offset_sigma_m (thesis without it)
+        "drift_rate_mps": ((int, float), None),  # None: the grade's (GPS_GRADE_DEFAULTS)
         "latency_s": ((int, float), 0.1),
-        "offset_sigma_m": ((int, float), 5.0),
+        "offset_sigma_m": ((int, float), None),
+        "noise_m": ((int, float), None),
+        "noise_corr_s": ((int, float), None),
+    },
+    "estimate": {
+        "wander_deg": (list, [0.05, 0.05, 0.15]),
+        "wander_corr_s": ((int, float), 60.0),
+        "noise_deg": (list, [0.01, 0.01, 0.03]),
+        "noise_corr_s": ((int, float), 0.1),
     },
     "time": {
         "sensor_offset_s": ((int, float), None),
@@ -129,6 +166,16 @@ class Survey:
     fov_half_deg: float
     max_sigma_deg: float
     raw: dict[str, dict[str, object]] = field(default_factory=dict)
+    # the GPS's per-fix error (m, 1-sigma per axis) and its correlation time (s), and
+    # the attitude estimate's wander and fast noise (deg roll, pitch, yaw; s): the
+    # error model of orvs_validate.error_model beyond the per-pass offset and drift
+    gps_grade: str = "thesis"
+    gps_noise_m: float = 0.2
+    gps_noise_corr_s: float = 2.0
+    wander_deg: tuple[float, float, float] = (0.05, 0.05, 0.15)
+    wander_corr_s: float = 60.0
+    att_noise_deg: tuple[float, float, float] = (0.01, 0.01, 0.03)
+    att_noise_corr_s: float = 0.1
     # every surveyed beacon; the beacon_* fields above are beacons[0] (one-beacon code)
     beacons: tuple[SurveyBeacon, ...] = ()
 
@@ -236,6 +283,12 @@ RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "gps.drift_rate_mps": (0.0, 50.0, True, True),
     "gps.latency_s": (0.0, 5.0, True, True),
     "gps.offset_sigma_m": (0.0, 1000.0, True, True),
+    "gps.noise_m": (0.0, 100.0, True, True),
+    "gps.noise_corr_s": (0.0, 1e5, False, True),
+    "estimate.wander_deg": (0.0, 45.0, True, True),
+    "estimate.wander_corr_s": (0.0, 1e6, False, True),
+    "estimate.noise_deg": (0.0, 45.0, True, True),
+    "estimate.noise_corr_s": (0.0, 1e4, False, True),
     "time.sensor_offset_s": (-1e9, 1e9, True, True),
     "time.sensor_drift_ppm": (-1e5, 1e5, True, True),
     "passes.min_samples": (1.0, 1e6, True, True),
@@ -352,6 +405,17 @@ def _load_beacons(data: dict[str, object], path: Path) -> tuple[SurveyBeacon, ..
     return tuple(out)
 
 
+def _nearest_grade(offset_sigma_m: object) -> str:
+    """The grade whose absolute error is nearest (log scale) a stated one; thesis if none."""
+    if not isinstance(offset_sigma_m, int | float) or isinstance(offset_sigma_m, bool):
+        return "thesis"
+    x = math.log(max(float(offset_sigma_m), 1e-4))
+    return min(
+        GPS_GRADE_DEFAULTS,
+        key=lambda g: abs(math.log(GPS_GRADE_DEFAULTS[g]["offset_sigma_m"]) - x),
+    )
+
+
 def _vec3(v: object, path: Path, key: str) -> np.ndarray:
     if not (isinstance(v, list) and len(v) == 3 and all(isinstance(x, int | float) for x in v)):
         raise OrvsError(f"{path}: {key}: expected a list of 3 numbers, got {v!r}")
@@ -395,6 +459,15 @@ def load_survey(path: str | Path) -> Survey:
             raise OrvsError(f"{path}: {sec}: expected a [{sec}] table")
     for sec, keys in SCHEMA.items():
         vals[sec] = _table(data.get(sec, {}), keys, path, sec)
+    grade = str(vals["gps"]["grade"] or _nearest_grade(vals["gps"]["offset_sigma_m"]))
+    vals["gps"]["grade"] = grade
+    if grade not in GPS_GRADE_DEFAULTS:
+        raise OrvsError(
+            f"{path}: gps.grade = {grade!r}: expected one of {', '.join(GPS_GRADE_DEFAULTS)}"
+        )
+    for k, v in GPS_GRADE_DEFAULTS[grade].items():
+        if vals["gps"][k] is None:
+            vals["gps"][k] = v
     _check_ranges(vals, path)
     b = vals["beacon"]
     model = str(b["model"])
@@ -407,6 +480,9 @@ def load_survey(path: str | Path) -> Survey:
     from orvs.geometry import rotation_from_rpy_deg
 
     g, e, ps, tm = vals["gps"], vals["expected"], vals["passes"], vals["time"]
+    est = vals["estimate"]
+    wander = _vec3(est["wander_deg"], path, "estimate.wander_deg")
+    att_noise = _vec3(est["noise_deg"], path, "estimate.noise_deg")
     for sec, k in (("gps", "drift_rate_mps"), ("gps", "latency_s"), ("gps", "offset_sigma_m")):
         if float(vals[sec][k]) < 0:
             raise OrvsError(f"{path}: {sec}.{k}: expected >= 0, got {vals[sec][k]}")
@@ -438,4 +514,11 @@ def load_survey(path: str | Path) -> Survey:
         max_sigma_deg=float(ps["max_sigma_deg"]),
         raw=vals,
         beacons=beacons,
+        gps_grade=grade,
+        gps_noise_m=float(g["noise_m"]),
+        gps_noise_corr_s=float(g["noise_corr_s"]),
+        wander_deg=(float(wander[0]), float(wander[1]), float(wander[2])),
+        wander_corr_s=float(est["wander_corr_s"]),
+        att_noise_deg=(float(att_noise[0]), float(att_noise[1]), float(att_noise[2])),
+        att_noise_corr_s=float(est["noise_corr_s"]),
     )

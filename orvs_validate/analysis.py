@@ -320,7 +320,11 @@ def analyse(
     wander = jn * (survey.gps_drift_rate_mps * np.abs(t - mid))[:, None]
     fsx, fsy = np.hypot(sx, wander[:, 0]), np.hypot(sy, wander[:, 1])
     fit_t = per_pass_offsets(q, p_ant, mx, my, fsx, fsy, pid, k, survey)
-    fit_j = joint_fit(q, p_ant, mx, my, fsx, fsy, pid, k, survey, noise=np.stack([sx, sy], -1))
+    # the full error model (t given): per-pass offset and drift, the GPS's per-fix
+    # error and the estimate's wander, on the sensor's own noise (orvs_validate.error_model)
+    fit_j = joint_fit(
+        q, p_ant, mx, my, fsx, fsy, pid, k, survey, noise=np.stack([sx, sy], -1), t=t
+    )
     drifting = survey.gps_drift_rate_mps > 0
     if drifting:
         pxt, pyt, _ = predict_angles(q, p_ant, survey, fit_t.offsets[pid])
@@ -398,6 +402,7 @@ def analyse(
             fp = joint_fit(
                 q[mp], p_ant[mp], mx[mp], my[mp], fsx[mp], fsy[mp],
                 np.zeros(int(mp.sum()), np.int64), 1, survey,
+                noise=np.stack([sx[mp], sy[mp]], -1), t=t[mp],
             )  # fmt: skip
             if fp.success and np.isfinite(fp.yaw_bias_sigma):
                 yaw_diff = (float(D(fp.yaw_bias)), float(K_SIGMA * D(fp.yaw_bias_sigma)))

@@ -42,6 +42,7 @@ import numpy as np
 import numpy.typing as npt
 
 from orvs import geometry
+from orvs_validate.error_model import ErrorModel
 
 ArrayF = npt.NDArray[np.float64]
 # (range [..., 1] m, image angles [..., 2] rad) -> angle 1-sigma [..., 2] rad
@@ -98,6 +99,7 @@ class PassGeometry:
     in_view: npt.NDArray[np.bool_]  # [n_beacons, n_t]
     angles: ArrayF  # [n_beacons, n_t, 2] rad (x, y)
     range_m: ArrayF  # [n_beacons, n_t]
+    course_rad: float | None = None  # ground track when not the heading (crab), rad
 
 
 @dataclass
@@ -118,12 +120,19 @@ _AXES = ("roll", "pitch", "yaw")
 
 
 def _state(
-    t: ArrayF, heading: float, pattern: Pattern, theta: ArrayF, beacons: ArrayF
+    t: ArrayF,
+    heading: float,
+    pattern: Pattern,
+    theta: ArrayF,
+    beacons: ArrayF,
+    course: float | None = None,
 ) -> tuple[ArrayF, ArrayF]:
     """Predicted sensor angles [n_b, n_t, 2] for parameters ``theta``
-    (3 bias, 3 GPS position, 3 GPS velocity, 3 per beacon survey)."""
+    (3 bias, 3 GPS position, 3 GPS velocity, 3 per beacon survey); the track
+    along ``course`` (rad; default the heading)."""
     n_b = len(beacons)
-    d = np.array([math.cos(heading), math.sin(heading), 0.0])
+    c = heading if course is None else course
+    d = np.array([math.cos(c), math.sin(c), 0.0])
     p_true = t[:, None] * pattern.speed_m_s * d + np.array([0.0, 0.0, -pattern.height_m])
     p_gps = p_true + theta[3:6] + t[:, None] * theta[6:9]
     q_est = geometry.quat_from_euler(theta[0], theta[1], heading + theta[2])
@@ -133,18 +142,23 @@ def _state(
     return np.stack([ax, ay], axis=-1), rng
 
 
-def pass_geometry(beacons: ArrayF, pattern: Pattern, heading_deg: float) -> PassGeometry:
+def pass_geometry(
+    beacons: ArrayF, pattern: Pattern, heading_deg: float, course_deg: float | None = None
+) -> PassGeometry:
     """Where each beacon is in view on one pass (true angles, ranges)."""
     h = math.radians(heading_deg)
+    crs = None if course_deg is None else math.radians(course_deg)
     reach = pattern.height_m * math.tan(math.radians(pattern.fov_half_deg))
     half = float(np.max(np.abs(beacons))) + reach + pattern.speed_m_s / pattern.rate_hz
     n = int(2 * half / pattern.speed_m_s * pattern.rate_hz) + 1
     t: ArrayF = (np.arange(n, dtype=float) - (n - 1) / 2) / pattern.rate_hz
     theta = np.zeros(9 + 3 * len(beacons))
-    ang, rng = _state(t, h, pattern, theta, beacons)
+    ang, rng = _state(t, h, pattern, theta, beacons, crs)
     lim = math.radians(pattern.fov_half_deg)
     in_view = np.all(np.abs(ang) <= lim, axis=-1)
-    return PassGeometry(t=t, heading_rad=h, in_view=in_view, angles=ang, range_m=rng)
+    return PassGeometry(
+        t=t, heading_rad=h, in_view=in_view, angles=ang, range_m=rng, course_rad=crs
+    )
 
 
 def _jacobian(g: PassGeometry, pattern: Pattern, beacons: ArrayF) -> ArrayF:
@@ -155,8 +169,8 @@ def _jacobian(g: PassGeometry, pattern: Pattern, beacons: ArrayF) -> ArrayF:
     for k in range(n_p):
         e = np.zeros(n_p)
         e[k] = steps[k]
-        hi, _ = _state(g.t, g.heading_rad, pattern, e, beacons)
-        lo, _ = _state(g.t, g.heading_rad, pattern, -e, beacons)
+        hi, _ = _state(g.t, g.heading_rad, pattern, e, beacons, g.course_rad)
+        lo, _ = _state(g.t, g.heading_rad, pattern, -e, beacons, g.course_rad)
         out[..., k] = (hi - lo) / (2 * steps[k])
     return out
 
@@ -328,6 +342,94 @@ def plan(
         n_measurements=int(np.sum(fi.geometry.in_view)),
         passes=fi.passes,
         notes=notes,
+    )
+
+
+@dataclass(frozen=True)
+class PassSpec:
+    """One pass of a flight as flown: heading and ground track (deg), ground
+    speed (m/s), height over the beacons (m) and the time of its middle (s)."""
+
+    heading_deg: float
+    t_mid_s: float
+    speed_m_s: float | None = None  # None: the pattern's
+    height_m: float | None = None
+    course_deg: float | None = None  # None: the heading (no crab)
+
+
+def model_plan(
+    layout: str | Sequence[tuple[float, float]],
+    model: ErrorModel,
+    pattern: Pattern | None = None,
+    errors: Errors | None = None,
+    passes: int = 8,
+    sigma_fn: SigmaFn | None = None,
+    pass_specs: Sequence[PassSpec] | None = None,
+    pass_interval_s: float = 40.0,
+) -> PlanResult:
+    """Bias 1-sigma (deg) per pass and per flight under the validation's full
+    error model (:mod:`orvs_validate.error_model`: per-pass GPS offset and
+    velocity error, the GPS's correlated per-fix error, the estimate's slow and
+    fast wander continuous across the flight), from the same solve the fit
+    uses (:func:`orvs_validate.error_model.solve`) on this planner's
+    Jacobians: the fit's posterior on the planned geometry. Passes: ``pass_specs``
+    (a flight as flown), else ``passes`` cycling through
+    ``pattern.headings_deg``, ``pass_interval_s`` apart. The beacons' survey
+    and the calibration residual are not in this model (see :func:`plan`)."""
+    from orvs_validate import error_model as em
+
+    pattern = pattern or Pattern()
+    errors = errors or Errors()
+    name = layout if isinstance(layout, str) else "custom"
+    pts = np.asarray(LAYOUTS[layout] if isinstance(layout, str) else layout, dtype=float)
+    specs = list(pass_specs) if pass_specs is not None else [
+        PassSpec(pattern.headings_deg[i % len(pattern.headings_deg)], i * pass_interval_s)
+        for i in range(passes)
+    ]  # fmt: skip
+    rows: list[tuple[ArrayF, ArrayF, ArrayF, ArrayF, npt.NDArray[np.int64]]] = []
+    g0: PassGeometry | None = None
+    for k, sp_ in enumerate(specs):
+        pat = dataclasses.replace(
+            pattern,
+            speed_m_s=sp_.speed_m_s or pattern.speed_m_s,
+            height_m=sp_.height_m or pattern.height_m,
+        )
+        g = pass_geometry(pts, pat, sp_.heading_deg, sp_.course_deg)
+        g0 = g0 or g
+        jac = _jacobian(g, pat, pts)
+        ib, it = np.nonzero(g.in_view)
+        if sigma_fn is not None:
+            sig = np.broadcast_to(
+                np.asarray(sigma_fn(g.range_m[..., None], g.angles), dtype=float), g.angles.shape
+            )[ib, it]
+        else:
+            sig = np.full((len(ib), 2), math.radians(errors.sigma_deg))
+        rows.append((jac[ib, it, :, 0:3], jac[ib, it, :, 3:6], g.t[it] + sp_.t_mid_s, sig,
+                     np.full(len(ib), k, np.int64)))  # fmt: skip
+
+    def sigma_of(sel: list[int]) -> ArrayF:
+        a = np.concatenate([rows[i][0] for i in sel])
+        j = np.concatenate([rows[i][1] for i in sel])
+        t = np.concatenate([rows[i][2] for i in sel])
+        sig = np.concatenate([rows[i][3] for i in sel])
+        pid = np.concatenate([np.full(len(rows[i][2]), n, np.int64) for n, i in enumerate(sel)])
+        lay = em.layout(t, pid, len(sel))
+        sol = em.solve(np.zeros((len(t), 2)), a, j, sig**-2.0, t, pid, lay, model)
+        return np.degrees(np.sqrt(np.clip(np.diag(sol.bias_cov), 0.0, None)))
+
+    s_flight = sigma_of(list(range(len(rows))))
+    s_pass = sigma_of([0])
+    assert g0 is not None
+    return PlanResult(
+        layout=name,
+        gps=f"{model.gps_offset_m:g} m, {model.gps_velocity_mps:g} m/s, per fix "
+        f"{model.gps_noise_m:g} m / {model.gps_noise_corr_s:g} s",
+        sigma_pass_deg=dict(zip(_AXES, map(float, s_pass), strict=True)),
+        sigma_flight_deg=dict(zip(_AXES, map(float, s_flight), strict=True)),
+        n_all_in_view=int(np.sum(np.all(g0.in_view, axis=0))),
+        n_measurements=int(np.sum(g0.in_view)),
+        passes=len(rows),
+        notes=["full error model (orvs_validate.error_model); beacon survey taken as exact"],
     )
 
 

@@ -59,13 +59,46 @@ BEACON_FLIGHTS = {
 }
 
 
+def flown_passes(a: Any) -> list[Any]:
+    """Each pass of an analysis as flown (:class:`orvs_validate.beacon_plan.PassSpec`):
+    the middle time, the estimate's median heading, the GPS ground track, speed
+    and height over the beacons, for the planner to plan the flight that was flown."""
+    from orvs.geometry import euler_from_quat
+    from orvs_validate.beacon_plan import PassSpec
+
+    s = a.samples
+    out = []
+    for k in range(int(s.pass_id.max()) + 1):
+        m = s.pass_id == k
+        t, p = s.t[m], s.p_ant[m]
+        o = np.argsort(t, kind="stable")
+        t, p = t[o], p[o]
+        v = (p[-1] - p[0]) / max(float(t[-1] - t[0]), 1e-3)
+        _r, _p, yaw = euler_from_quat(s.q[m])
+        out.append(
+            PassSpec(
+                heading_deg=float(np.degrees(np.angle(np.mean(np.exp(1j * yaw))))),
+                t_mid_s=0.5 * float(t[0] + t[-1]),
+                speed_m_s=float(np.hypot(v[0], v[1])),
+                height_m=float(-np.median(p[:, 2])),
+                course_deg=float(np.degrees(np.arctan2(v[1], v[0]))),
+            )
+        )
+    return out
+
+
 def several_beacons(out: Path, opts: dict[str, Any]) -> dict[str, Any]:
     """The issue-14 targets: a 10 m cross-track pair with COTS GPS and a 6 m
     square with thesis GPS, each 8 passes (analytic sensor), recovered bias
     against the injected one and each recovered sigma against the planner's
-    (:func:`orvs_validate.beacon_plan.plan`, the same model) as a ratio."""
+    as a ratio: :func:`orvs_validate.beacon_plan.model_plan` on the passes as
+    flown, under the survey's error model (the fit's, one solve for both), and
+    the issue's Fisher table (:func:`orvs_validate.beacon_plan.plan`: GPS
+    offset and drift only) beside it."""
+    from orvs.survey import load_survey
     from orvs_sim.flight.layouts import LAYOUTS
-    from orvs_validate.beacon_plan import plan
+    from orvs_validate.beacon_plan import model_plan, plan
+    from orvs_validate.error_model import ErrorModel
     from orvs_validate.run import run_validation
 
     configs = {
@@ -87,13 +120,16 @@ def several_beacons(out: Path, opts: dict[str, Any]) -> dict[str, Any]:
         fj = a.fit_joint
         got = {"roll": fj.roll_bias, "pitch": fj.pitch_bias, "yaw": fj.yaw_bias}
         sig = {"roll": fj.roll_bias_sigma, "pitch": fj.pitch_bias_sigma, "yaw": fj.yaw_bias_sigma}
-        pl = plan(str(f["layout"]), str(f["gps"]), passes=len(a.passes))
+        model = ErrorModel.from_survey(load_survey(d / "survey.toml"))
+        pl = model_plan(str(f["layout"]), model, pass_specs=flown_passes(a))
+        fisher = plan(str(f["layout"]), str(f["gps"]), passes=len(a.passes))
         res[name] = {
             "passes": len(a.passes),
             "bias_deg": {k: float(np.degrees(v)) for k, v in got.items()},
             "bias_sigma_deg": {k: float(np.degrees(v)) for k, v in sig.items()},
             "bias_error_deg": {k: abs(float(np.degrees(got[k])) - truth[k]) for k in truth},
             "planner_sigma_deg": pl.sigma_flight_deg,
+            "fisher_table_sigma_deg": fisher.sigma_flight_deg,  # GPS offset + drift only
             "sigma_over_planner": {
                 k: float(np.degrees(sig[k])) / pl.sigma_flight_deg[k] for k in truth
             },

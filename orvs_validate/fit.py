@@ -47,6 +47,7 @@ import numpy as np
 import numpy.typing as npt
 
 from orvs.survey import Survey
+from orvs_validate.error_model import ErrorModel
 from orvs_validate.predict import apply_bias, predict_angles
 
 ArrayF = npt.NDArray[np.float64]
@@ -74,6 +75,7 @@ class FitResult:
     offset_cov: ArrayF = field(default_factory=lambda: np.zeros((0, 3, 3)))  # (K, 3, 3) m^2
     sigma_eff: ArrayF = field(default_factory=lambda: np.zeros((0, 2)))  # (n, 2) rad, weights used
     inflation: float = 1.0  # variance factor applied to the data (chi-square x autocorrelation)
+    modelled: bool = False  # bias and offsets from the full error model (model_fit)
 
 
 def _jacobians(
@@ -111,11 +113,22 @@ def joint_fit(
     n_pass: int,
     survey: Survey,
     noise: ArrayF | None = None,
+    *,
+    t: ArrayF | None = None,
+    model: ErrorModel | None = None,
 ) -> FitResult:
     """Bias (common) + per-pass GPS offsets (the grade's prior), see the module
     docstring. ``sx``/``sy``: per-sample 1-sigma of the weights before the floor
     (rad); ``noise`` (n, 2): the sensor's own part of it (default: sx, sy),
-    kept with the floor as ``sigma_eff`` for averaging the residuals."""
+    kept with the floor as ``sigma_eff`` for averaging the residuals.
+
+    With the sample times ``t`` (s) the bias, its covariance and the per-pass
+    offsets come from the full error model instead (:func:`model_fit`,
+    ``model`` or the survey's, :meth:`ErrorModel.from_survey`): per-pass offset
+    and velocity error, the GPS's correlated per-fix error and the estimate's
+    wander, with the sensor noise ``noise`` (default sx, sy) as the data's
+    weights; ``sigma_eff``, ``floor_deg`` and ``inflation`` (the verdict's
+    noise of the averaged residual) stay this docstring's."""
     k3 = 3 * n_pass
     npar = 3 + k3
     meas = np.stack([ax, ay], -1)
@@ -215,6 +228,22 @@ def joint_fit(
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     o = x[3:].reshape(n_pass, 3)
     ocov = np.stack([cov[3 + 3 * kk : 6 + 3 * kk, 3 + 3 * kk : 6 + 3 * kk] for kk in range(n_pass)])
+    modelled = False
+    if t is not None:
+        em = model or ErrorModel.from_survey(survey)
+        nz = s0 if noise is None else noise
+        b_m, bcov_m, o_m, ocov_m, chi2_m, ok_m = model_fit(
+            t, q, p_ant, meas, nz, pass_id, n_pass, survey, em
+        )
+        if ok_m and np.isfinite(bcov_m).all():
+            x = np.concatenate([b_m, o_m.reshape(-1)])
+            cov = np.zeros((npar, npar))
+            cov[:3, :3] = bcov_m
+            sd = np.sqrt(
+                np.clip(np.r_[np.diag(bcov_m), np.diagonal(ocov_m, 0, 1, 2).reshape(-1)], 0, None)
+            )
+            o, ocov, chi2, modelled = o_m, ocov_m, chi2_m, True
+        ok &= ok_m
     return FitResult(
         roll_bias=float(x[0]),
         pitch_bias=float(x[1]),
@@ -228,9 +257,11 @@ def joint_fit(
         rho=rho,
         fit_bias=True,
         success=ok and bool(np.isfinite(cov).all()),
-        message="converged" if ok else "singular normal equations",
+        message=("converged" if ok else "singular normal equations")
+        + (" (full error model)" if modelled else ""),
         floor_deg=float(np.degrees(floor)),
         bias_cov=np.asarray(cov[:3, :3], np.float64).copy(),
+        modelled=modelled,
         offset_cov=ocov,
         sigma_eff=sig,
         inflation=float(infl),
@@ -340,3 +371,81 @@ def per_pass_offsets(
         success=ok,
         message="per-pass least squares",
     )
+
+
+def _predict_per_sample(
+    q: ArrayF, p_ant: ArrayF, survey: Survey, att: ArrayF, gps: ArrayF
+) -> ArrayF:
+    px, py, _ = predict_angles(apply_bias(q, att[:, 0], att[:, 1], att[:, 2]), p_ant, survey, gps)
+    return np.stack([px, py], -1)
+
+
+def _jacobians_per_sample(
+    q: ArrayF, p_ant: ArrayF, survey: Survey, att: ArrayF, gps: ArrayF
+) -> tuple[ArrayF, ArrayF, ArrayF]:
+    """As :func:`_jacobians`, about a per-sample attitude (n, 3) and GPS (n, 3) correction."""
+    p0 = _predict_per_sample(q, p_ant, survey, att, gps)
+    a = np.empty((len(q), 2, 3))
+    j = np.empty((len(q), 2, 3))
+    hb, ho = 1e-4, 0.05
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = hb
+        a[:, :, k] = (
+            _predict_per_sample(q, p_ant, survey, att + e, gps)
+            - _predict_per_sample(q, p_ant, survey, att - e, gps)
+        ) / (2 * hb)
+        e[k] = ho
+        j[:, :, k] = (
+            _predict_per_sample(q, p_ant, survey, att, gps + e)
+            - _predict_per_sample(q, p_ant, survey, att, gps - e)
+        ) / (2 * ho)
+    return p0, a, j
+
+
+def model_fit(
+    t: ArrayF,
+    q: ArrayF,
+    p_ant: ArrayF,
+    meas: ArrayF,
+    noise: ArrayF,
+    pass_id: npt.NDArray[np.int64],
+    n_pass: int,
+    survey: Survey,
+    model: ErrorModel,
+) -> tuple[ArrayF, ArrayF, ArrayF, ArrayF, float, bool]:
+    """The joint fit under the full error model (:mod:`orvs_validate.error_model`):
+    Gauss-Newton about the per-sample corrections. Returns bias (3,) rad, its
+    covariance (3, 3) (scaled by the reduced chi-square when above 1), the
+    per-pass offsets (K, 3) m at the pass middles with their covariance
+    (K, 3, 3), the reduced chi-square and success."""
+    from orvs_validate import error_model as em
+
+    lay = em.layout(t, pass_id, n_pass)
+    x = np.zeros(lay.n_par)
+    ok = True
+    sol = None
+    for it in range(ITERATIONS + 2):
+        att, gps, _b = em.unpack(x, lay, t, pass_id)
+        p0, a, j = _jacobians_per_sample(q, p_ant, survey, att, gps)
+        r = meas - p0
+        fin = np.asarray(
+            np.isfinite(r).all(1) & np.isfinite(a).all((1, 2)) & np.isfinite(j).all((1, 2)), bool
+        )
+        wgt = np.where(fin[:, None], 1.0 / noise**2, 0.0)
+        r = np.where(fin[:, None], r, 0.0)
+        a = np.where(fin[:, None, None], a, 0.0)
+        j = np.where(fin[:, None, None], j, 0.0)
+        last = it == ITERATIONS + 1
+        sol = em.solve(r, a, j, wgt, t, pass_id, lay, model, x0=x, covariance=last)
+        ok &= sol.ok
+        if not sol.ok:
+            break
+        if last:
+            break
+        x = sol.x
+    assert sol is not None
+    # chi-square at the solution (the last solve's was at its start point)
+    infl = max(sol.chi2_red, 1.0)
+    o = x[lay.col_pass(np.arange(n_pass))[:, None] + np.arange(3)[None, :]]
+    return x[:3], sol.bias_cov * infl, o, sol.offset_cov * infl, sol.chi2_red, ok

@@ -1,7 +1,10 @@
 """`orvs validate bench`'s several-beacon keys (issue 14) from both sides: they
-contain the truth and are not uselessly loose; the issue's targets are held
-as a strict xfail (the fit lacks the GPS's per-fix common-mode error; see the
-helper's report), so meeting them turns this file red until the xfail goes."""
+contain the truth and are not uselessly loose, and the issue's targets hold:
+the fit models the GPS's per-pass offset and drift, its correlated per-fix
+error and the estimate's wander (orvs_validate/error_model.py), and the
+planner plans the flown passes under the same model. Without that model (the
+fit of the previous session) the targets fail: the roll error was 0.106 and
+the square's 0.763 deg, the sigma 4-60x the planner's."""
 
 from __future__ import annotations
 
@@ -34,24 +37,33 @@ def test_keys_contain_truth_and_are_not_loose(sb: dict[str, Any]) -> None:
     assert pair["passes"] == sq["passes"] == 8
     for case in (pair, sq):
         for ax in ("roll", "pitch", "yaw"):
-            # against the injected constant; the estimate's own wander (0.05 deg,
-            # yaw 0.15 deg Gauss-Markov) is in the difference too
-            wander = 0.45 if ax == "yaw" else 0.15
-            assert case["bias_error_deg"][ax] <= 3 * case["bias_sigma_deg"][ax] + wander, ax
+            # against the injected constant: the sigma now carries the estimate's
+            # own wander (0.05 deg, yaw 0.15 deg Gauss-Markov over 60 s)
+            assert case["bias_error_deg"][ax] <= 3 * case["bias_sigma_deg"][ax], ax
         assert case["bound_contains_truth"] is True
         assert case["verdict"]["bias_separable_axes"]["yaw"] is True
-    assert sb["yaw_bias_error_deg"] == pair["bias_error_deg"]["yaw"] < 0.3
-    assert pair["bias_sigma_deg"]["yaw"] < 0.3 and sq["bias_sigma_deg"]["yaw"] < 0.3
+    # not loose: the sigma of what the layout sees is what the wander allows
+    # (yaw 0.085 deg over 300 s) and the GPS hides (pair pitch), no more
+    assert pair["bias_sigma_deg"]["roll"] < 0.1 and pair["bias_sigma_deg"]["yaw"] < 0.12
+    assert max(sq["bias_sigma_deg"].values()) < 0.12
+    assert pair["bias_sigma_deg"]["pitch"] > 0.1  # a cross-track pair does not see pitch
+    assert sb["yaw_bias_error_deg"] == pair["bias_error_deg"]["yaw"]
     assert sb["roll_bias_error_cots_pair_deg"] == pair["bias_error_deg"]["roll"]
     assert sb["square_max_bias_error_deg"] == max(sq["bias_error_deg"].values())
 
 
-@pytest.mark.xfail(
-    strict=True, reason="issue 14 targets not met yet: GPS per-fix error not modelled"
-)
 def test_issue_14_targets(sb: dict[str, Any]) -> None:
+    """The issue's targets on the bench's two flights (seeds 31, 32). The yaw
+    targets rest on the flight's luck as much as on the fit: the simulated
+    estimate's yaw wanders by 0.15 deg (60 s), so its 300 s mean is known to
+    0.085 deg only (1-sigma, the planner's figure too); on four other seeds the
+    pair's yaw error was 0.02-0.09 and the square's worst axis 0.06-0.11."""
     pair, sq = sb["pair_cots"], sb["square_thesis"]
     assert sb["roll_bias_error_cots_pair_deg"] <= 0.1 and sb["yaw_bias_error_deg"] <= 0.05
     assert sb["square_max_bias_error_deg"] <= 0.1
     for case in (pair, sq):
-        assert all(v <= 1.5 for v in case["sigma_over_planner"].values())
+        # within 1.5x of the planner's on the flown passes, and not far below it
+        assert all(0.5 <= v <= 1.5 for v in case["sigma_over_planner"].values())
+    # the verdict: the square's roll and pitch told apart from a thesis-grade GPS
+    assert sq["verdict"]["bias_separable"] is True
+    assert pair["verdict"]["bias_separable_axes"]["roll"] is True

@@ -9,7 +9,14 @@
   a fixed zero-point error N(0, 0.005 G), 0.003 G white noise, saturation flagged.
 - GPS: 5 Hz, measured at t_m and reported (logged) at t_m + latency (0.1 s),
   velocity noise 0.05/0.1 m/s (horizontal/vertical), position noise 0.5/1 m
-  plus an optional random-walk drift.
+  plus an optional random-walk drift and an optional slowly varying error, a
+  first-order Gauss-Markov (Ornstein-Uhlenbeck) process: a single-frequency
+  receiver's position error is dominated by such a correlated error, not by
+  white noise (Soundy et al., "Comparison of Enhanced Noise Model Performance
+  Based on Analysis of Civilian GPS Data", Sensors 20(21) 6050, 2020: an OU
+  or autoregressive model fits stationary L1 GPS series far better than white
+  noise; D. L. Wilson's 20-day Garmin 12XL test, erols.com/dlwilson/gpscorr.htm,
+  shows the autocorrelation's knee near one minute).
 - Beacon sensor: not here; every simulator uses the one beacon measurement
   model, :mod:`orvs_sim.beacon` (``simulate_beacon`` along a Truth).
 
@@ -75,6 +82,9 @@ class SensorConfig:
     gps_pos_sigma_h: float = 0.5
     gps_pos_sigma_v: float = 1.0
     gps_drift_mps: float = 0.0  # random-walk position drift, rms rate (thesis 7.4: up to 0.4)
+    gps_gm_sigma_h: float = 0.0  # slowly varying (Gauss-Markov) position error, 1-sigma (m)
+    gps_gm_sigma_v: float = 0.0
+    gps_gm_tau_s: float = 120.0  # its correlation time
     scale: float = 1.0  # multiplies every noise and drift level (Tables 4.1/4.2 columns)
 
 
@@ -187,6 +197,15 @@ def simulate_sensors(truth: Truth, cfg: SensorConfig | None = None, seed: int = 
     )
     gps_vel = vel + rng.standard_normal((k, 3)) * vsig
     gps_pos = pos + rng.standard_normal((k, 3)) * psig + drift
+    if cfg.gps_gm_sigma_h > 0 or cfg.gps_gm_sigma_v > 0:
+        # drawn last: the other grades' streams are unchanged
+        gsig = s * np.array([cfg.gps_gm_sigma_h, cfg.gps_gm_sigma_h, cfg.gps_gm_sigma_v])
+        phi = math.exp(-1.0 / (cfg.gps_rate_hz * cfg.gps_gm_tau_s))
+        e = rng.standard_normal((k, 3)) * gsig * math.sqrt(1 - phi * phi)
+        e[0] = rng.standard_normal(3) * gsig
+        from scipy.signal import lfilter
+
+        gps_pos = gps_pos + lfilter([1.0], [1.0, -phi], e, axis=0)
 
     return SensorData(
         imu_t=imu_t,

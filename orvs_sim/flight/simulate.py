@@ -56,19 +56,26 @@ GPS_GRADES = {
         gps_vel_sigma_v=0.1,
         gps_drift_mps=0.2,
     ),
-    # a COTS receiver: a few metres of absolute error that wanders slowly
+    # a COTS (u-blox M8-class) receiver: 2.5 m CEP (NEO-M8 data sheet UBX-15031086)
+    # made of a constant (GPS_OFFSET_M) and a slowly varying error (Gauss-Markov,
+    # 1 m / 1.5 m over 120 s: instruments.py cites why), with little fix-to-fix
+    # noise (the receiver's navigation filter smooths its 5 Hz output)
     "cots": dict(
-        gps_pos_sigma_h=0.1,
-        gps_pos_sigma_v=0.2,
+        gps_pos_sigma_h=0.03,
+        gps_pos_sigma_v=0.06,
         gps_vel_sigma_h=0.05,
         gps_vel_sigma_v=0.1,
-        gps_drift_mps=0.01,
+        gps_drift_mps=0.0,
+        gps_gm_sigma_h=1.0,
+        gps_gm_sigma_v=1.5,
+        gps_gm_tau_s=120.0,
     ),
 }
 # constant absolute error per flight, 1-sigma per axis (m): horizontal, vertical
 GPS_OFFSET_M = {"rtk": (0.0, 0.0), "thesis": (0.0, 0.0), "cots": (2.0, 3.0)}
 # what the survey states for each grade: [gps] drift_rate_mps, offset_sigma_m
-GPS_SURVEY = {"rtk": (0.0, 0.02), "thesis": (0.4, 5.0), "cots": (0.02, 3.0)}
+# (the COTS drift: the 1 m / 120 s wander moves ~0.16 m over a 1.6 s pass, 0.1 m/s)
+GPS_SURVEY = {"rtk": (0.0, 0.02), "thesis": (0.4, 5.0), "cots": (0.1, 3.0)}
 
 
 def gps_offset(grade: str, seed: int) -> np.ndarray:
@@ -261,6 +268,7 @@ def simulate_flight(cfg: FlightConfig, out: str | Path, progress: bool = False) 
             cfg.lat0_deg, cfg.lon0_deg, cfg.h0_m, model=cfg.beacon,
             drift_rate_mps=drift_rate, latency_s=cfg.gps_latency_s, offset_sigma_m=offset_sigma,
             beacons=list(zip(blat.tolist(), blon.tolist(), bh.tolist(), strict=True)),
+            grade=cfg.gps, estimate=cfg.attitude_error,
         )
     )  # fmt: skip
     valid = (f["status"].astype(np.int64) & status.invalid_mask()) == 0
@@ -321,10 +329,14 @@ def survey_toml(
     latency_s: float,
     offset_sigma_m: float,
     beacons: list[tuple[float, float, float]] | None = None,
+    grade: str | None = None,
+    estimate: AttitudeErrorModel | None = None,
 ) -> str:
     """The flight's survey file, in the format orvs/survey.py documents: one
     ``[beacon]`` (the old form) or, with ``beacons`` (lat, lon, height each),
-    a ``[[beacons]]`` array with ids 1..n."""
+    a ``[[beacons]]`` array with ids 1..n. ``grade``: the [gps] grade (the
+    defaults of its per-fix error); ``estimate``: the attitude error model, as
+    the survey's [estimate] section states it (yaw 3x, as simulated)."""
     if beacons is None or len(beacons) <= 1:
         b = (
             f'[beacon]\nlat_deg = {lat_deg:.9f}\nlon_deg = {lon_deg:.9f}\nheight_m = {height_m:.3f}\nmodel = "{model}"\n\n'
@@ -343,6 +355,16 @@ def survey_toml(
         + "[mounting]\nrpy_deg = [0.0, 0.0, 0.0]\nlever_arm_m = [0.0, 0.0, 0.0]\ngps_antenna_m = [0.0, 0.0, 0.0]\n\n"
         "[expected]\nroll_deg = 0.35\npitch_deg = 0.55\nyaw_deg = 0.58\n\n"
         f"[gps]\ndrift_rate_mps = {drift_rate_mps}\nlatency_s = {latency_s}\noffset_sigma_m = {offset_sigma_m}\n"
+        + (f'grade = "{grade}"\n' if grade else "")
+        + (
+            ""
+            if estimate is None
+            else "\n[estimate]\n"
+            f"wander_deg = [{estimate.drift_deg:g}, {estimate.drift_deg:g}, {3 * estimate.drift_deg:g}]\n"
+            f"wander_corr_s = {estimate.drift_tau_s}\n"
+            f"noise_deg = [{estimate.noise_deg:g}, {estimate.noise_deg:g}, {3 * estimate.noise_deg:g}]\n"
+            f"noise_corr_s = {estimate.noise_tau_s}\n"
+        )
     )
 
 

@@ -351,7 +351,7 @@ def cmd_plans(args: argparse.Namespace) -> int:
             "tolerance": tol,
         }
         for acq in ("thesis", "simultaneous"):
-            w = MB.window_s(fe, acq)
+            w = MB.window_s(fe, acq, min(freqs))
             per[acq] = {
                 "window_s": w,
                 "collisions_before_sampling": len(

@@ -115,12 +115,15 @@ def channel_rate_hz(fe: FrontEnd, acq_plan: str) -> float:
     return fe.adc.throughput_sps / n
 
 
-def window_s(fe: FrontEnd, acq_plan: str) -> float:
+def window_s(fe: FrontEnd, acq_plan: str, lowest_hz: float | None = None) -> float:
     """One window's length [s]: the thesis's 2.1 ms, or the simultaneous plan's
-    ``firmware.simultaneous_periods`` periods of the nominal modulation."""
+    ``firmware.simultaneous_periods`` periods of the nominal modulation, or of
+    ``lowest_hz`` [Hz], the lowest beacon of a plan (the acquisition's beacon_hz
+    with several beacons, so the window is whole periods of it)."""
     if acq_plan == "thesis":
         return fe.firmware.thesis_window_s
-    return fe.firmware.simultaneous_periods / fe.beacon_modulation.frequency_hz
+    f = fe.beacon_modulation.frequency_hz if lowest_hz is None else lowest_hz
+    return fe.firmware.simultaneous_periods / f
 
 
 def _fold(f: ArrayF, fs: float) -> ArrayF:
@@ -485,6 +488,7 @@ def crosstalk(
                 jitter=False,
                 seed=seed + i,
                 t0_ns=t0,
+                core_beacon_hz=min(freqs),
             )
             freqs_true = [b["true_frequency_hz"] for b in tr[0]["beacons"]]
             o = (
@@ -638,7 +642,13 @@ def noise_penalty(
 
     def sig(sub: list[BeaconSpec], idx: int) -> tuple[float, float]:
         fr, tr = synth_windows(
-            fe, sub, n_frames=n_frames, acq_plan=acq_plan, seed=seed, variant=variant
+            fe,
+            sub,
+            n_frames=n_frames,
+            acq_plan=acq_plan,
+            seed=seed,
+            variant=variant,
+            core_beacon_hz=min(freqs),
         )
         e = []
         for f, r in zip(fr, tr, strict=True):
@@ -714,7 +724,13 @@ def two_beacon_sweep(
             out = {}
             for name, sub, idx in (("alone", [specs[b]], 0), ("joint", specs, b)):
                 fr, tr = synth_windows(
-                    fe, sub, n_frames=n_frames, acq_plan=acq_plan, seed=seed + j, variant=variant
+                    fe,
+                    sub,
+                    n_frames=n_frames,
+                    acq_plan=acq_plan,
+                    seed=seed + j,
+                    variant=variant,
+                    core_beacon_hz=min(freqs),
                 )
                 e = []
                 sat = 0

@@ -399,6 +399,7 @@ def phase_floor(
     n_frames: int = 100,
     seed: int = 5,
     table: bytes | None = None,
+    oracle: bool = False,
 ) -> ArrayF:
     """Noise off, both beacons at the scene's power: each beacon's angle error
     spread [deg] (beacons, axes) over frames 20 .. 21 ms apart, i.e. over the
@@ -407,7 +408,11 @@ def phase_floor(
     harmonics M -+ 1 folded onto its fundamental (and M -+ 3 ... onto 3, 5), the
     lines the fit keeps; the round-robin's offset between a pair's channels gives
     them a different phase in each channel, so unlike a lone beacon's unfitted
-    harmonics they do not cancel in the ratio (the lower M, the stronger)."""
+    harmonics they do not cancel in the ratio (the lower M, the stronger).
+    ``oracle``: the same frames through the template ORACLE
+    (:class:`link_budget.multibeacon.TemplateOracle`, analysis only: each
+    beacon's whole waveform at each channel's own sample times, aliases
+    included), to show what a whole-waveform fit would leave."""
     from link_budget.multibeacon import synth_windows
 
     table = model_caltable(fe) if table is None else table
@@ -424,7 +429,17 @@ def phase_floor(
         frame_period_ns=FRAME_PERIOD_NS,
         frame_jitter_ns=FRAME_JITTER_NS,
     )
-    a = core_angles(core_ratios(fe, fr[1:], [x.true_frequency_hz for x in sp]), table)
+    ff = [x.true_frequency_hz for x in sp]
+    if oracle:
+        from link_budget.multibeacon import TemplateOracle
+
+        orc = TemplateOracle(fe)
+        r = np.array(
+            [[o["xm"], o["ym"]] for o in (orc.fit(w, ff) for w in fr[1:])], dtype=float
+        ).transpose(0, 2, 1)
+    else:
+        r = core_ratios(fe, fr[1:], ff)
+    a = core_angles(r, table)
     e = a - np.array(scene.angles_rad).reshape(2, 2)[None]
     return np.degrees(np.nanstd(e, axis=0))
 
@@ -488,6 +503,7 @@ def run_pair_bench(
         fe, scene, freqs, tolerance=tol, n_frames=n_sigma, variant=variant, table=table
     )
     floor = phase_floor(fe, scene, freqs, tolerance=tol, table=table)
+    floor_orc = phase_floor(fe, scene, freqs, tolerance=tol, table=table, n_frames=40, oracle=True)
     beacons = []
     for b in range(2):
         bias = np.nanmean(ang[:, b], axis=0) - tr[b]
@@ -501,6 +517,7 @@ def run_pair_bench(
                 "gap_to_bound_db": (20 * np.log10(sig[b] / crb[b])).tolist(),
                 "bias_deg": np.degrees(bias).tolist(),
                 "phase_floor_deg": floor[b].tolist(),
+                "phase_floor_template_oracle_deg": floor_orc[b].tolist(),
             }
         )
     # the link budget's own per-beacon sigma (pair CLI: Eq. 6.7 scaling, analytic)
@@ -575,7 +592,9 @@ def format_pair_table(obj: dict[str, Any]) -> str:
             f"{b['sigma_deg'][0]:.4f} / {b['sigma_deg'][1]:.4f} deg (x / y), CRB "
             f"{b['crb_deg'][0]:.4f} / {b['crb_deg'][1]:.4f}, Eq. 6.7 "
             f"{b['sigma_eq67_deg'][0]:.4f} / {b['sigma_eq67_deg'][1]:.4f}; noise-free phase floor "
-            f"{b['phase_floor_deg'][0]:.4f} / {b['phase_floor_deg'][1]:.4f}"
+            f"{b['phase_floor_deg'][0]:.4f} / {b['phase_floor_deg'][1]:.4f} (template ORACLE "
+            f"{b['phase_floor_template_oracle_deg'][0]:.4f} / "
+            f"{b['phase_floor_template_oracle_deg'][1]:.4f})"
         )
     t = obj["targets"]
     lines += [

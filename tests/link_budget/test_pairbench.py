@@ -167,6 +167,10 @@ def test_per_beacon_noise_against_its_bound(bench: dict[str, Any]) -> None:
             assert s * s > 0.9 * (c * c + f * f)
     f0, f1 = (b["phase_floor_deg"] for b in bench["per_beacon"])
     assert max(f0) < 0.015 and 0.04 < min(f1) < 0.12  # fs/24 vs fs/12 (README)
+    # a whole-waveform fit (the template ORACLE, each channel at its own sample
+    # times) has no such floor: the core's harmonic fit is what leaves it
+    for b in bench["per_beacon"]:
+        assert max(b["phase_floor_template_oracle_deg"]) < 0.002
 
 
 def test_bad_pair_inputs(fe: Any) -> None:

@@ -3,7 +3,10 @@
 ``load_frontend()`` is the one reader of the board file (tomllib; the packaged
 copy by default, found through :mod:`orvs.resources`); ``number(doc,
 "adc.throughput_sps")`` fetches one value by dotted key with an error naming the
-file and key. ``link_budget.frontend.load_frontend()`` builds the typed,
+file and key; ``beacon_plan(name)`` reads a ``[beacon_plans]`` entry (divisors
+of the per-channel rate, clock tolerance) and ``beacon_plan_hz(name, fs_ch)`` /
+``plan_hz`` turn it into Hz (the one conversion; ``channel_rate_hz`` gives fs_ch
+from a port's conversion period). ``link_budget.frontend.load_frontend()`` builds the typed,
 validated dataclasses on top of this. The firmware gets the same numbers
 through the generated orvs_board.h; Python code that needs the core's view of
 them uses ``orvs.dsp.CoreConfig.default()``.

@@ -94,3 +94,19 @@ def test_pair_plot_png(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> No
     assert s[-1] / s[2] > 5  # 40 -> 130 m: (130 / 40)^2 ~ 10 less power
     assert all(x["beacons"][0]["sigma_deg"] > 0.8 * x["beacons"][0]["crb_deg"] for x in rows)
     assert all(x["heading_sigma_deg"] > x["beacons"][0]["sigma_deg"] for x in rows)
+
+
+def test_plans_json_states_divisors_and_both_ports(capsys: pytest.CaptureFixture[str]) -> None:
+    rc, out, _ = run(
+        capsys, "plans", "--plan", "pair", "--n", "10", "--n-crosstalk", "2", "--json"
+    )
+    assert rc == 0
+    p = json.loads(out)["plans"]["pair"]
+    assert p["divisor"] == [24, 12] and p["tolerance"] == 1e-4
+    assert p["conversion_period_ns"] == {"host": 10638.0, "board": 10750.0}
+    assert p["frequency_hz"] == pytest.approx([979.194, 1958.388], abs=1e-3)
+    assert p["frequency_hz_board"] == pytest.approx([968.992, 1937.984], abs=1e-3)
+    # locked: every alias on its own beacon's comb, none within 1/T of the other's
+    for acq in ("thesis", "simultaneous"):
+        assert p[acq]["collisions_after_sampling"] == 0
+    assert p["simultaneous"]["window_s"] == pytest.approx(2 * 24 / 23500.658, rel=1e-6)

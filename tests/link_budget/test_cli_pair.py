@@ -97,9 +97,7 @@ def test_pair_plot_png(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> No
 
 
 def test_plans_json_states_divisors_and_both_ports(capsys: pytest.CaptureFixture[str]) -> None:
-    rc, out, _ = run(
-        capsys, "plans", "--plan", "pair", "--n", "10", "--n-crosstalk", "2", "--json"
-    )
+    rc, out, _ = run(capsys, "plans", "--plan", "pair", "--n", "10", "--n-crosstalk", "2", "--json")
     assert rc == 0
     p = json.loads(out)["plans"]["pair"]
     assert p["divisor"] == [24, 12] and p["tolerance"] == 1e-4

@@ -609,8 +609,10 @@ def lockin_multi(
     lo, hi = _sat(config)
     if cached:
         fit = ffi.new("orvs_mb_fit_t *")
+        scan = ffi.new("fs_frame_t *")
+        lib.fs_scan(cf, scan)
         guard = float(
-            lib.orvs_demod_lockin_multi_fit(cf, ffi.NULL, ch_a, ch_b, nb, fr, lo, hi, fit, out)
+            lib.orvs_demod_lockin_multi_fit(cf, scan, ch_a, ch_b, nb, fr, lo, hi, fit, out)
         )
     else:
         guard = float(lib.orvs_demod_lockin_multi(cf, ch_a, ch_b, nb, fr, lo, hi, out))

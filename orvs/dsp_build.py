@@ -229,6 +229,7 @@ float orvs_demod_track_freq(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
 float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, int n_beacons,
                               const float freqs_hz[], uint16_t sat_low, uint16_t sat_high,
                               orvs_pair_est_t out[]);
+void fs_scan(const orvs_frame_t *f, fs_frame_t *s);
 float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a,
                                   uint8_t ch_b, int n_beacons, const float freqs_hz[],
                                   uint16_t sat_low, uint16_t sat_high, orvs_mb_fit_t *fit,

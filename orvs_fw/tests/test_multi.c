@@ -8,9 +8,13 @@
 
 #include "check.h"
 #include "orvs/multi.h"
+#include "orvs/measure.h"
+#include "orvs/status.h"
 #include "synth.h"
 
 #define NB 4
+
+static uint32_t g_seed = 12345u;  /* the noise's seed (test_loop varies it per frame) */
 
 /* Frames of beacons b = 0 .. nb-1 (scene b at freq[b], X pair amps ax[b] / bx[b]),
  * the sum of each alone less the shared offset; switch_frac in (0, 1): beacon 1
@@ -31,7 +35,7 @@ static double frames_sum(int nb, const double freq[], const double ax[], const d
         sc.phase_rad = 0.7 * (double)(b + first_id) + 0.2;  /* a beacon's phase by its id */
         sc.harmonics = 1;
         sc.noise = (b == 0) ? noise : 0.0;
-        sc.rng = 12345u;
+        sc.rng = g_seed;
         orvs_plan_state_t ps;
         orvs_plan_init(&ps);
         synth_frame(&cfg, &ps, &sc, 1000000000ull, b == 0 ? out : &one);
@@ -139,8 +143,113 @@ static void test_bad_arguments(void)
     CHECK(g == 0.0f && e[0].amp[0] == 0.0f);
 }
 
+/* The beacon table's check (config.h): each code from a table one field wrong,
+ * the locked pair accepted, and a table ignored while n = 0. */
+static void test_table_check(void)
+{
+    orvs_config_t c;
+    orvs_config_default(&c);
+    const float fs = c.adc_rate_sps / 4.0f;
+    c.beacons.tol = 0.0f;
+    CHECK(orvs_config_check(&c) == ORVS_CFG_OK);  /* n = 0: the table is not looked at */
+    c.beacons.tol = 1e-4f;
+    c.beacons.n = 2u;
+    c.beacons.id[0] = 7u;
+    c.beacons.id[1] = 9u;
+    c.beacons.freq_hz[0] = fs / 24.0f;
+    c.beacons.freq_hz[1] = fs / 12.0f;
+    CHECK(orvs_config_check(&c) == ORVS_CFG_OK);
+    orvs_config_t b = c;
+    b.beacons.n = ORVS_MB_MAX + 1u;
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_N);
+    b = c;
+    b.beacons.id[1] = 0u;
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_ID);
+    b.beacons.id[1] = 7u;
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_ID);
+    b = c;
+    b.beacons.freq_hz[1] = 1.05f * b.beacons.freq_hz[0];  /* closer than 10 % */
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_FREQ);
+    b.beacons.freq_hz[1] = 150.0f;
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_FREQ);
+    b.beacons.freq_hz[1] = NAN;
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_FREQ);
+    b.beacons.freq_hz[1] = 300.0f;  /* in range, but its window exceeds the fit's buffer */
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_FREQ);
+    b = c;
+    b.beacons.tol = 0.02f;
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_TOL);
+    b.beacons.tol = 0.0f;
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_TOL);
+    b = c;
+    b.plan = ORVS_PLAN_THESIS;
+    CHECK(orvs_config_check(&b) == ORVS_CFG_E_BEACONS_MODE);
+    CHECK(strcmp(orvs_config_field_name(ORVS_CFG_E_BEACONS_ID), "beacons.id") == 0);
+}
+
+static orvs_state_t g_st, g_st2;
+
+/* Two beacons of the locked pair through orvs_process_frame_beacons: after the
+ * guard's warm-up every frame gives both, in table order with their ids, valid,
+ * each at its own ratio; with n = 0 the entry point is orvs_process_frame, byte
+ * for byte. */
+static void test_loop(void)
+{
+    double freq[NB] = {1000.0, 0.0, 0.0, 0.0};
+    const double ax[NB] = {300.0, 3000.0}, bx[NB] = {200.0, 1000.0};
+    double fs = frames_sum(1, freq, ax, bx, 0.0, 0.0, &g_f, 0.0, 0);
+    freq[0] = fs / 24.0;
+    freq[1] = fs / 12.0;
+    orvs_config_t c;
+    orvs_config_default(&c);
+    c.beacons.n = 2u;
+    c.beacons.id[0] = 7u;
+    c.beacons.id[1] = 9u;
+    c.beacons.freq_hz[0] = (float)freq[0];
+    c.beacons.freq_hz[1] = (float)freq[1];
+    CHECK(orvs_config_check(&c) == ORVS_CFG_OK);
+    orvs_state_init(&c, &g_st);
+    orvs_measurement_t out[ORVS_MB_MAX];
+    int valid = 0;
+    for (int k = 0; k < 24; k++) {
+        g_seed = 1000u + (uint32_t)k;
+        frames_sum(2, freq, ax, bx, 20.0, 0.0, &g_f, 0.0, 0);
+        g_f.t0_us += (uint64_t)k * 2200u;
+        g_f.seq = (uint32_t)k;
+        int n = orvs_process_frame_beacons(&c, NULL, &g_st, &g_f, out);
+        CHECK(n == 2);
+        CHECK(out[0].beacon_id == 7u && out[1].beacon_id == 9u);
+        for (int b = 0; b < 2; b++) {
+            CHECK(isfinite(out[b].xm) && isfinite(out[b].sigma_x) && isfinite(out[b].freq_hz));
+            if ((out[b].status & ORVS_ST_INVALID_MASK) == 0u) {
+                CHECK(k >= 8);  /* not before the guard has learnt its level */
+                valid++;
+                CHECK_NEAR(out[b].xm, (ax[b] - bx[b]) / (ax[b] + bx[b]), 0.02);
+            }
+        }
+    }
+    CHECK(valid >= 20);  /* the guard learns its level over the first 8 frames */
+    g_seed = 12345u;
+    orvs_config_default(&c);
+    c.beacon_hz = (float)freq[0];
+    orvs_state_init(&c, &g_st);
+    orvs_state_init(&c, &g_st2);
+    for (int k = 0; k < 4; k++) {
+        frames_sum(2, freq, ax, bx, 20.0, 0.0, &g_f, 0.0, 0);
+        orvs_measurement_t one;
+        memset(&one, 0x55, sizeof one);
+        memset(out, 0xaa, sizeof out);
+        int n1 = orvs_process_frame(&c, NULL, &g_st, &g_f, &one);
+        int n2 = orvs_process_frame_beacons(&c, NULL, &g_st2, &g_f, out);
+        CHECK(n1 == 1 && n2 == 1 && out[0].beacon_id == 0u);
+        CHECK(memcmp(&one, &out[0], sizeof one) == 0);
+    }
+}
+
 int main(void)
 {
+    RUN(test_table_check);
+    RUN(test_loop);
     RUN(test_locked_plan_separates);
     RUN(test_guard_sees_a_switch);
     RUN(test_bad_arguments);

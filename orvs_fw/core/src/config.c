@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "orvs/frame.h"
+#include "orvs/multi.h"
 #include "orvs/plan.h"
 #include "orvs_board.h"
 
@@ -83,8 +84,9 @@ static int check_beacons(const orvs_config_t *cfg)
             fmin = fi;
     }
     if (cfg->sim_periods / (fmin * (1.0f - cfg->freq_tol)) * cfg->adc_rate_sps + 4.0f >
-        (float)ORVS_MAX_SAMPLES)
-        return ORVS_CFG_E_BEACONS_FREQ;
+            (float)ORVS_MAX_SAMPLES ||
+        floorf(cfg->sim_periods) / fmin * fs_ch > (float)ORVS_MB_WIN_MAX)
+        return ORVS_CFG_E_BEACONS_FREQ;  /* the joint fit's window must fit its buffer */
     if (!in_range(t->tol, 1e-6f, 0.01f))
         return ORVS_CFG_E_BEACONS_TOL;
     return ORVS_CFG_OK;

@@ -19,8 +19,6 @@
 #define TWO_PI 6.28318531f
 #define SHRINK_K 6.0f      /* as demod.c's template: a noise-only harmonic stays out */
 #define VAR_QUANT (1.0f / 12.0f)  /* one-count quantisation, per sample [counts^2] */
-#define MB_WIN_MAX 128  /* cached path: samples per channel window at most (the several-
-                           beacon frames: 2 periods of >= 367 Hz at 23.5 kHz per channel) */
 
 _Static_assert(ORVS_MB_NH == HF_NH_MAX && ORVS_MB_NP == MB_NP_MAX && ORVS_MB_BASES == MB_NB_MAX,
                "multi.h's orvs_mb_fit_t sizes follow harmfit.h");
@@ -293,6 +291,29 @@ static void inverse_column(int np, const float L[MB_TRI], int off, int col, int 
         W[i][j] = x[off + i];
 }
 
+/* Column col of M^-1 from its factor L into Minv[i ld + col], every row i. */
+static void inverse_full_column(int np, const float L[MB_TRI], int col, float *Minv, int ld)
+{
+    float y[MB_NP_MAX], x[MB_NP_MAX];
+    for (int i = 0; i < col; i++)
+        y[i] = 0.0f;
+    for (int i = col; i < np; i++) {
+        float s = (i == col) ? 1.0f : 0.0f;
+        const float *row = &L[TRI(i, 0)];
+        for (int k = col; k < i; k++)
+            s -= row[k] * y[k];
+        y[i] = s / row[i];
+    }
+    for (int i = np - 1; i >= 0; i--) {
+        float s = y[i];
+        for (int k = i + 1; k < np; k++)
+            s -= L[TRI(k, i)] * x[k];
+        x[i] = s / L[TRI(i, i)];
+    }
+    for (int i = 0; i < np; i++)
+        Minv[i * ld + col] = x[i];
+}
+
 /* C += R W R^T for a channel fitted in its window basis and rotated to t_ref
  * (R block diagonal: [[c, s], [-s, c]] per harmonic). */
 static void add_rotated(const chan_fit_t *cf, int off, int nd, const float (*W)[2 * HF_NH_MAX],
@@ -343,15 +364,6 @@ static void cov_block(const chan_fit_t cf[2], int np, int off, int nd, float C[]
     }
 }
 
-/* The same from the cached fit's window-basis block W (the loop's path). */
-static void cov_cached(const chan_fit_t cf[2], int off, int nd, const float (*W)[2 * HF_NH_MAX],
-                       float C[][2 * HF_NH_MAX])
-{
-    zero_block(nd, C);
-    add_rotated(&cf[0], off, nd, W, C);
-    add_rotated(&cf[1], off, nd, W, C);
-}
-
 static float quad_form(const float C[][2 * HF_NH_MAX], const float u[], int nd)
 {
     float s = 0.0f;
@@ -362,7 +374,7 @@ static float quad_form(const float C[][2 * HF_NH_MAX], const float u[], int nd)
 }
 
 /* One beacon's amplitudes and noise from the two channels' joint coefficients. */
-/* C: the beacon's coefficient covariance block (cov_block or cov_cached). */
+/* C: the beacon's coefficient covariance block (cov_block, or the cached fit's W). */
 static float beacon_estimate(const chan_fit_t cf[2], const basis_t *B, int k,
                              const float C[][2 * HF_NH_MAX], orvs_pair_est_t *o)
 {
@@ -489,10 +501,21 @@ static void fit_build(const basis_t *B, uint16_t m, uint32_t step, orvs_mb_fit_t
     g->rebuilds++;
     if ((int)m < 2 * np || !chol(np, M))
         return;
+    /* the whole inverse, column by column (the solve is then one pass over it),
+     * and each basis entry's diagonal block of it */
+    for (int j = 0; j < np; j++)
+        inverse_full_column(np, g->L, j, g->Minv, ORVS_MB_NP);
     for (int k = 0; k < B->nb; k++) {
         const int nd = 2 * B->nh[k];
-        for (int j = 0; j < nd; j++)
-            inverse_column(np, g->L, B->off[k], B->off[k] + j, nd, g->W[k], j);
+        /* the pair's covariance block M_a^-1 + M_b^-1 = 2 M^-1, left in the window
+         * basis: each channel's is R M^-1 R^T with R its rotation to t_ref, and
+         * over whole periods every harmonic's 2 x 2 block of M^-1 is (2/m) I up to
+         * the lines' offsets from their bins (the tracked drift: ~1e-4), where a
+         * rotation changes nothing; so the per-frame rotation (add_rotated) is
+         * not needed on this path */
+        for (int i = 0; i < nd; i++)
+            for (int j = 0; j < nd; j++)
+                g->W[k][i][j] = 2.0f * g->Minv[(B->off[k] + i) * ORVS_MB_NP + B->off[k] + j];
         for (int h = 0; h < B->nh[k]; h++) {
             /* line h w step; Reinsch's form by the sign of its cosine (both
              * forms keep the small terms that 2 cos ~ +/-2 loses in float) */
@@ -523,82 +546,108 @@ static int fit_matches(const basis_t *B, uint16_t m, uint32_t step, const orvs_m
     return 1;
 }
 
-/* sum_j y_j {cos, sin}(h w step j) over the window for every line of g, by
- * Goertzel's recurrence (one multiply, three adds per sample and line), into
- * the window-basis right-hand side r (r[0] the sum). */
-static void fit_rhs(const orvs_mb_fit_t *g, const float *y, uint16_t m, float r[MB_NP_MAX])
+/* One line's Goertzel sums closed: A = u_{m-1} - e^{i ph} u_{m-2} (its real part
+ * without the cancellation of u - cos ph u2), the sum = e^{i ph (m-1)} A. */
+static void line_close(const orvs_mb_fit_t *g, int k, int h, float u, float d, float r[])
 {
-    float sy = 0.0f;
-    for (uint16_t j = 0; j < m; j++)
-        sy += y[j];
-    r[0] = sy;
+    const float lam = g->g_lam[k][h];
+    const int f1 = g->g_form[k][h] == 1u;
+    const float u2 = f1 ? u - d : d - u;  /* u_{m-2} */
+    const float Ar = f1 ? -0.5f * lam * u + g->g_c[k][h] * d : 0.5f * lam * u - g->g_c[k][h] * d;
+    const float Ai = -g->g_s[k][h] * u2;
+    const float er = g->g_er[k][h], ei = g->g_ei[k][h];
+    const int i = g->off[k] + 2 * h;
+    r[i] = er * Ar - ei * Ai;
+    r[i + 1] = er * Ai + ei * Ar;
+}
+
+/* sum_j y_j {cos, sin}(h w step j) over the window for every line of g and both
+ * channels (ya, yb), by Goertzel's recurrence in Reinsch's form (one multiply,
+ * three adds per sample, line and channel; the two channels share a pass), into
+ * the window-basis right-hand sides ra, rb ([0] the sum). */
+static void fit_rhs2(const orvs_mb_fit_t *g, const float *ya, const float *yb, uint16_t m,
+                     float ra[MB_NP_MAX], float rb[MB_NP_MAX])
+{
+    float sa = 0.0f, sb = 0.0f;
+    for (uint16_t j = 0; j < m; j++) {
+        sa += ya[j];
+        sb += yb[j];
+    }
+    ra[0] = sa;
+    rb[0] = sb;
     for (int k = 0; k < g->nb; k++) {
         for (int h = 0; h < g->nh[k]; h++) {
             const float lam = g->g_lam[k][h];
-            float u = 0.0f, d = 0.0f, u2;
+            float ua = 0.0f, da = 0.0f, ub = 0.0f, db = 0.0f;
+            /* fused multiply-adds (one instruction on the M4's FPU, IEEE-exact
+             * everywhere, so the host computes the same bits) */
             if (g->g_form[k][h] == 1u) {
                 for (uint16_t j = 0; j < m; j++) {
-                    d = lam * u + d + y[j];
-                    u = d + u;
+                    da = fmaf(lam, ua, da + ya[j]);
+                    ua = da + ua;
+                    db = fmaf(lam, ub, db + yb[j]);
+                    ub = db + ub;
                 }
-                u2 = u - d;  /* u_{m-2} */
             } else {
                 for (uint16_t j = 0; j < m; j++) {
-                    d = lam * u - d + y[j];
-                    u = d - u;
+                    da = fmaf(lam, ua, ya[j] - da);
+                    ua = da - ua;
+                    db = fmaf(lam, ub, yb[j] - db);
+                    ub = db - ub;
                 }
-                u2 = d - u;
             }
-            /* A = u_{m-1} - e^{i ph} u_{m-2} (its real part without the
-             * cancellation of u - cos ph u2); the sum = e^{i ph (m-1)} A */
-            const float Ar = (g->g_form[k][h] == 1u) ? -0.5f * lam * u + g->g_c[k][h] * d
-                                                     : 0.5f * lam * u - g->g_c[k][h] * d;
-            const float Ai = -g->g_s[k][h] * u2;
-            const float er = g->g_er[k][h], ei = g->g_ei[k][h];
-            const int i = g->off[k] + 2 * h;
-            r[i] = er * Ar - ei * Ai;
-            r[i + 1] = er * Ai + ei * Ar;
+            line_close(g, k, h, ua, da, ra);
+            line_close(g, k, h, ub, db, rb);
         }
     }
 }
 
-/* The cached path's fit of both channels (uniform, strided, same step and m). */
+/* The cached path's fit of both channels (uniform, strided, same step and m):
+ * both right-hand sides in one pass, the coefficients x = M^-1 r by the cached
+ * inverse (one pass over it for both channels), rotated to t_ref. */
 static void fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const basis_t *B,
                             const orvs_mb_fit_t *g, chan_fit_t cf[2])
 {
     const int np = B->np;
     const uint16_t m = p->c[0].m;
     const uint32_t step = p->c[0].step_ns;
+    float y[2][ORVS_MB_WIN_MAX];
+    for (int c = 0; c < 2; c++) {
+        const hf_chan_t *q = &p->c[c];
+        const orvs_sample_t *s = &f->s[q->first_idx + (uint32_t)q->skip * q->idx_stride];
+        for (uint16_t j = 0; j < m; j++)
+            y[c][j] = (float)s[(uint32_t)j * q->idx_stride].value - q->mean;
+    }
+    float r[2][MB_NP_MAX], x[2][MB_NP_MAX];
+    fit_rhs2(g, y[0], y[1], m, r[0], r[1]);
+    for (int i = 0; i < np; i++) {
+        const float *row = &g->Minv[i * ORVS_MB_NP];
+        float xa = 0.0f, xb = 0.0f;
+        for (int j = 0; j < np; j++) {
+            xa = fmaf(row[j], r[0][j], xa);
+            xb = fmaf(row[j], r[1][j], xb);
+        }
+        x[0][i] = xa;
+        x[1][i] = xb;
+    }
     for (int c = 0; c < 2; c++) {
         const hf_chan_t *q = &p->c[c];
         memset(&cf[c], 0, sizeof cf[c]);
-        float y[MB_WIN_MAX];
-        const orvs_sample_t *s = &f->s[q->first_idx + (uint32_t)q->skip * q->idx_stride];
-        for (uint16_t j = 0; j < m; j++)
-            y[j] = (float)s[(uint32_t)j * q->idx_stride].value - q->mean;
-        float r[MB_NP_MAX], x[MB_NP_MAX];
-        memset(r, 0, sizeof r);
-        fit_rhs(g, y, m, r);
-        chol_solve(np, g->L, r, x);
         const int64_t t0 = (int64_t)q->t_first + (int64_t)q->skip * (int64_t)step - p->t_ref;
         cf[c].used = m;
         cf[c].tsum = (int64_t)m * t0 + (int64_t)step * ((int64_t)m * (m - 1) / 2);
-        rotate_to_ref(B, t0, x, &cf[c]);
+        rotate_to_ref(B, t0, x[c], &cf[c]);
     }
 }
 
 /* What both entry points share: the pair's scan, every beacon's basis entry
  * (map[k] its index, -1 when the beacon cannot be fitted), the window (whole
- * periods of the lowest beacon) and the guard comb (*guard its index or -1).
+ * periods of the lowest beacon) and the guard comb (*guard its index or -1);
+ * p: the pair's scan (hf_pair_scan or hf_pair_from_scan), its window set here.
  * Returns 0 when nothing can be fitted (out[] then cleared estimates). */
-static int setup(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a, uint8_t ch_b,
-                 int n_beacons, const float freqs_hz[], uint16_t sat_low, uint16_t sat_high,
-                 orvs_pair_est_t out[], hf_pair_t *p, basis_t *B, int map[], int *guard)
+static int setup(int n_beacons, const float freqs_hz[], orvs_pair_est_t out[], hf_pair_t *p,
+                 basis_t *B, int map[], int *guard)
 {
-    if (fs != NULL)
-        hf_pair_from_scan(fs, ch_a, ch_b, sat_low, sat_high, p);
-    else
-        hf_pair_scan(f, ch_a, ch_b, sat_low, sat_high, p);
     for (int k = 0; k < n_beacons; k++) {
         memset(&out[k], 0, sizeof out[k]);
         out[k].freq_hz = freqs_hz[k];
@@ -653,9 +702,9 @@ static int setup(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a, uint
 }
 
 /* Per beacon its estimate from the fitted channels, and the guard power; the
- * covariance from each channel's factor (finish) or the cached fit's inverse
- * blocks (finish_cached: its own function, so the loop's stack never carries
- * the general path's inverse columns). */
+ * covariance from each channel's factor (finish) or the cached fit's blocks
+ * (finish_cached: its own function, so the loop's stack never carries the
+ * general path's inverse columns). */
 static void estimate_one(const chan_fit_t cf[2], const basis_t *B, const hf_pair_t *p, int k,
                          const float C[][2 * HF_NH_MAX], orvs_pair_est_t *o)
 {
@@ -690,18 +739,15 @@ static float finish_cached(const chan_fit_t cf[2], const basis_t *B, const hf_pa
 {
     if (!cf[0].ok || !cf[1].ok)
         return 0.0f;
-    float C[2 * HF_NH_MAX][2 * HF_NH_MAX];
     for (int k = 0; k < n_beacons; k++) {
         if (map[k] < 0)
             continue;
         const int j = map[k];
-        cov_cached(cf, B->off[j], 2 * B->nh[j], (const float (*)[2 * HF_NH_MAX])g->W[j], C);
-        estimate_one(cf, B, p, j, (const float (*)[2 * HF_NH_MAX])C, &out[k]);
+        estimate_one(cf, B, p, j, (const float (*)[2 * HF_NH_MAX])g->W[j], &out[k]);
     }
     if (guard < 0)
         return 0.0f;
-    cov_cached(cf, B->off[guard], 2 * B->nh[guard], (const float (*)[2 * HF_NH_MAX])g->W[guard], C);
-    return guard_power(cf, B, guard, (const float (*)[2 * HF_NH_MAX])C);
+    return guard_power(cf, B, guard, (const float (*)[2 * HF_NH_MAX])g->W[guard]);
 }
 
 float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b, int n_beacons,
@@ -715,8 +761,8 @@ float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
     hf_pair_t p;
     basis_t B;
     int map[ORVS_MB_MAX], guard;
-    if (!setup(f, NULL, ch_a, ch_b, n_beacons, freqs_hz, sat_low, sat_high, out, &p, &B, map,
-               &guard))
+    hf_pair_scan(f, ch_a, ch_b, sat_low, sat_high, &p);
+    if (!setup(n_beacons, freqs_hz, out, &p, &B, map, &guard))
         return 0.0f;
     chan_fit_t cf[2];
     float L[2][MB_TRI];
@@ -743,13 +789,18 @@ float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, u
     hf_pair_t p;
     basis_t B;
     int map[ORVS_MB_MAX], guard;
-    if (!setup(f, fs, ch_a, ch_b, n_beacons, freqs_hz, sat_low, sat_high, out, &p, &B, map,
-               &guard))
+    if (fs == NULL) {
+        for (int k = 0; k < n_beacons; k++)
+            memset(&out[k], 0, sizeof out[k]);
+        return -1.0f;
+    }
+    hf_pair_from_scan(fs, ch_a, ch_b, sat_low, sat_high, &p);
+    if (!setup(n_beacons, freqs_hz, out, &p, &B, map, &guard))
         return 0.0f;
     const hf_chan_t *qa = &p.c[0], *qb = &p.c[1];
     const uint16_t nvf = hf_n_valid(f);
     if (!(qa->uniform && qb->uniform && qa->strided && qb->strided && qa->step_ns == qb->step_ns &&
-          qa->m == qb->m && qa->step_ns > 0u && qa->m <= MB_WIN_MAX &&
+          qa->m == qb->m && qa->step_ns > 0u && qa->m <= ORVS_MB_WIN_MAX &&
           (uint32_t)qa->first_idx + (uint32_t)(qa->n - 1u) * qa->idx_stride < nvf &&
           (uint32_t)qb->first_idx + (uint32_t)(qb->n - 1u) * qb->idx_stride < nvf))
         return -1.0f;

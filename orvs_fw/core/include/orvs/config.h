@@ -93,7 +93,8 @@ enum {
     /* the beacon table (checked only when beacons.n > 0): */
     ORVS_CFG_E_BEACONS_N = -16,       /* n <= ORVS_MB_MAX */
     ORVS_CFG_E_BEACONS_ID = -17,      /* ids nonzero and unique */
-    ORVS_CFG_E_BEACONS_FREQ = -18,    /* 200 .. 10000 Hz, < 0.4 fs_ch, >= 10 % apart, frame fits */
+    ORVS_CFG_E_BEACONS_FREQ = -18,    /* 200 .. 10000 Hz, < 0.4 fs_ch, >= 10 % apart, frame and
+                                         the fit's window (ORVS_MB_WIN_MAX) fit */
     ORVS_CFG_E_BEACONS_TOL = -19,     /* 1e-6 .. 0.01 */
     ORVS_CFG_E_BEACONS_MODE = -20     /* needs plan simultaneous and estimator lockin */
 };

@@ -43,6 +43,11 @@ float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
 #define ORVS_MB_NH 3                             /* odd harmonics 1, 3, 5 (harmfit.h) */
 #define ORVS_MB_NP (1 + 2 * ORVS_MB_NH * ORVS_MB_BASES)
 #define ORVS_MB_TRI ((ORVS_MB_NP * (ORVS_MB_NP + 1)) / 2)
+/* Samples per channel window at most on the cached path (its two channels'
+ * samples are buffered on the stack): two periods of 420 Hz and up at the
+ * simultaneous plan's 23.5 kHz per channel (orvs_config_check refuses a beacon
+ * table whose window would be longer). */
+#define ORVS_MB_WIN_MAX 112
 typedef struct {
     uint8_t valid, ok, nb, np;
     uint8_t nh[ORVS_MB_BASES], off[ORVS_MB_BASES];
@@ -50,7 +55,8 @@ typedef struct {
     uint32_t step_ns;
     float omega[ORVS_MB_BASES];                  /* rad/s of each basis entry */
     float L[ORVS_MB_TRI];                        /* Cholesky factor, packed lower */
-    float W[ORVS_MB_BASES][2 * ORVS_MB_NH][2 * ORVS_MB_NH]; /* M^-1 blocks, window basis */
+    float Minv[ORVS_MB_NP * ORVS_MB_NP];         /* its inverse, full (row-major) */
+    float W[ORVS_MB_BASES][2 * ORVS_MB_NH][2 * ORVS_MB_NH]; /* 2 M^-1 blocks: the pair sum's covariance */
     float g_lam[ORVS_MB_BASES][ORVS_MB_NH];      /* Goertzel (Reinsch) per line */
     float g_c[ORVS_MB_BASES][ORVS_MB_NH], g_s[ORVS_MB_BASES][ORVS_MB_NH];
     float g_er[ORVS_MB_BASES][ORVS_MB_NH], g_ei[ORVS_MB_BASES][ORVS_MB_NH];
@@ -59,13 +65,13 @@ typedef struct {
     uint32_t rebuilds;                           /* factorisations made (a cost counter) */
 } orvs_mb_fit_t;
 
-/* orvs_demod_lockin_multi on a frame already scanned (fs: its scan, or NULL to
- * scan it here) through the cached factorisation *fit (not NULL; rebuilt when
+/* orvs_demod_lockin_multi on a frame already scanned (fs: its scan, fs_scan;
+ * NULL fits nothing and returns -1) through the cached factorisation *fit (not NULL; rebuilt when
  * the beacons' frequencies, the window or the step changed): the measurement
  * loop's path. Same estimates as orvs_demod_lockin_multi up to float rounding
  * (the right-hand side by Goertzel's recurrence instead of the rotated basis).
  * Only for a pair whose two channels are uniformly sampled at one step with
- * windows of equal length <= 128 samples (the simultaneous plan's frames):
+ * windows of equal length <= ORVS_MB_WIN_MAX samples (the simultaneous plan's frames):
  * otherwise it fits nothing and returns -1 (out[] cleared). */
 float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a,
                                   uint8_t ch_b, int n_beacons, const float freqs_hz[],

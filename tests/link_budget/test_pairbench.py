@@ -200,3 +200,48 @@ def test_model_caltable_inverts_the_psd(fe: Any) -> None:
     err = np.degrees(np.hypot(gx - ax, gy - ay))
     assert err.max() < 1e-3
     assert err.max() > 1e-6  # a real interpolation, not the identity
+
+
+def _lone_beacon_floor_deg(fe: Any, f_hz: float, offset_conversions: int, n: int = 24) -> float:
+    """Noise-free spread over the beacon's phase [deg] of one beacon's X angle from
+    the core's fit of a hand-built pair window: channel 1 every 4 conversions,
+    channel 2 ``offset_conversions`` later (2 in the simultaneous plan)."""
+    from link_budget.timedomain import FrontEndModel
+    from orvs import dsp
+
+    per = int(MB.conversion_period_ns())
+    ax = math.radians(7.13)
+    rng = np.random.default_rng(0)
+    errs = []
+    for _ in range(n):
+        ph = float(rng.uniform(0, 2 * math.pi))
+        fe_b = fe.replace(**{"beacon_modulation.frequency_hz": f_hz})
+        ma, mb = (
+            FrontEndModel(fe_b, seed=0, noise=False, jitter=False, beacon_phase_rad=ph)
+            for _ in range(2)
+        )
+        t0 = 10**9
+        ta = t0 + np.arange(51, dtype=np.int64) * 4 * per
+        tb = ta + offset_conversions * per
+        v = np.concatenate([ma.sample(np.ones(51, np.uint8), ta, ax, 0.0, 0.45e-3),
+                            mb.sample(np.full(51, 2, np.uint8), tb, ax, 0.0, 0.45e-3)])  # fmt: skip
+        ch = np.repeat(np.array([1, 2], np.uint8), 51)
+        t = np.concatenate([ta, tb])
+        o = np.argsort(t, kind="stable")
+        t0_us = t0 // 1000
+        fr = dsp.Frame(
+            t0_us, 0, ch[o], v[o].astype(np.uint16), (t[o] - t0_us * 1000).astype(np.uint32), 0
+        )
+        e = dsp.lockin_multi(fr, 1, 2, [f_hz])[0][0]
+        xm = (e.amp[0] - e.amp[1]) / (e.amp[0] + e.amp[1])
+        errs.append(xm - float(ma.psd_ratio(ax, 0.0)[0]))
+    return math.degrees(float(np.std(errs)) * fe.detector_half_m / fe.optics.focal_length_m)
+
+
+def test_phase_floor_is_the_pairs_sampling_offset(fe: Any, fs: float) -> None:
+    """The README's mechanism: at fs_ch / 12 the folded harmonics sit on the
+    fitted lines; with the pair's channels sampled at the same instants they are
+    common to both and cancel in the ratio (no floor); two conversions apart, as
+    the simultaneous plan samples them, they do not (~0.065 deg)."""
+    assert _lone_beacon_floor_deg(fe, fs / 12, 0) < 0.002
+    assert 0.03 < _lone_beacon_floor_deg(fe, fs / 12, 2) < 0.15

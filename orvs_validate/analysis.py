@@ -37,7 +37,7 @@ from orvs.survey import Survey
 from orvs_validate import beacons as beacons_mod
 from orvs_validate import predict
 from orvs_validate.align import Alignment
-from orvs_validate.bound import K_SIGMA, Verdict, verdict
+from orvs_validate.bound import K_SIGMA, Verdict, fitted_gps, verdict
 from orvs_validate.expected_sigma import link_budget_sigma
 from orvs_validate.fit import FitResult, joint_fit, per_pass_offsets
 from orvs_validate.passes import find_passes
@@ -353,6 +353,8 @@ def analyse(
         expected_deg={"roll": survey.expected_roll_deg, "pitch": survey.expected_pitch_deg},
         n_pass=k,
         timing=timing,
+        gps_fit=fitted_gps(fit_j, t, pid, bid),
+        gps_noise_m=survey.gps_noise_m,
     )
 
     g_drift = jn * (survey.gps_drift_rate_mps * dur)[:, None]  # the thesis's fixed band

@@ -134,10 +134,8 @@ def several_beacons(out: Path, opts: dict[str, Any]) -> dict[str, Any]:
                 k: float(np.degrees(sig[k])) / pl.sigma_flight_deg[k] for k in truth
             },
             "verdict": a.verdict.as_dict(),
-            "bound_contains_truth": bool(
-                a.verdict.attitude_error_bound_deg
-                >= true_max_error_deg(a.samples.t, d / "truth.npz")
-            ),
+            "true_max_error_deg": (tmax := true_max_error_deg(a.samples.t, d / "truth.npz")),
+            "bound_contains_truth": bool(a.verdict.attitude_error_bound_deg >= tmax),
         }
     res["yaw_bias_error_deg"] = res["pair_cots"]["bias_error_deg"]["yaw"]
     res["roll_bias_error_cots_pair_deg"] = res["pair_cots"]["bias_error_deg"]["roll"]

@@ -45,6 +45,24 @@ beacon's angles alike while a bias does not, which is what makes roll (pair)
 or all three axes (square) separable without RTK; the attitude-error bound
 above still uses only the GPS prior, never a fitted offset.
 
+Fitted-offset bound, where the layout separates (issue 14): on a pass that saw
+two or more beacons at once, a per-pass GPS offset moves every beacon alike
+and a bias does not, so the joint fit under the full error model
+(:mod:`orvs_validate.error_model`) knows the pass's offset o_k and velocity
+error v_k to their posterior covariance C_k (which stays near the prior along
+any direction the layout does not separate: the pair's along-track offset).
+There the GPS term uses them:
+
+    |E_i| <= |<d - J g^>_i| + K sqrt( (sqrt(J_i C_i J_i^T) + |J_i| sigma_w)^2
+                                      + sigma_<n>,i^2 )
+
+with g^_i = o_k + v_k (t_i - t_mid,k), C_i its covariance and sigma_w the
+GPS's per-fix error (``[gps] noise_m``, its prior: not fitted, added in
+amplitude, not in quadrature, since its posterior is correlated with the
+offset's). The per-sample bound is the smaller of this and the prior bound
+above (each holds on its own). One-beacon passes keep the prior bound: there
+a fitted offset absorbs any constant bias (the issue-11 finding).
+
 Within-pass variation V_a = max_i ( |<r>_i| + K sigma_<n>,i + G_i ) with r the
 joint fit's residual (constant bias and per-pass offset removed, the thesis
 7.4 method with the bias modelled, noise-averaged): how far the error moves
@@ -88,6 +106,7 @@ class Verdict:
     bias_separable_axes: dict[str, bool] | None = (
         None  # per observable axis: K sigma_b <= SEPARABLE_DEG
     )
+    bound_fitted_gps: bool = False  # the bound used fitted GPS offsets (several beacons)
 
     def as_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -145,6 +164,8 @@ def verdict(
     expected_deg: dict[str, float],
     n_pass: int,
     timing: ArrayF | None = None,
+    gps_fit: tuple[ArrayF, ArrayF] | None = None,
+    gps_noise_m: float = 0.0,
 ) -> tuple[Verdict, dict[str, ArrayF]]:
     """The verdict. ``d_raw`` (n, 2): measured minus predicted from the
     attitude as estimated and the GPS as logged; ``resid`` (n, 2): the joint
@@ -152,15 +173,37 @@ def verdict(
     ``wander`` (n, 2) the within-pass GPS band G_i (rad); ``gps_sigma_m`` the
     stated absolute GPS 1-sigma; ``timing`` (n, 2) the 1-sigma of the angles from
     the clock alignment's uncertainty (angle rate x time sigma; zero on a
-    shared clock). Returns the verdict and per-sample arrays
+    shared clock); ``gps_fit`` ((n, 3) m, (n, 3, 3) m^2): the fitted GPS
+    correction and its covariance per sample where the layout separates it
+    (nan elsewhere; :func:`fitted_gps`), with ``gps_noise_m`` the per-fix
+    error it leaves. Returns the verdict and per-sample arrays
     (estimate, sd, bound; rad) for the plots."""
     var_gps = gps_sigma_m**2 * np.sum(jac_pos**2, axis=2)  # J S J^T, S = sigma^2 I
     e_hat, _ = smooth_in_passes(d_raw, t, pass_id)
     sd_noise = noise_of_average(fit.sigma_eff, t, pass_id, fit.inflation)
-    sd = np.sqrt(var_gps + sd_noise**2 + (0.0 if timing is None else timing**2))
+    tim2 = 0.0 if timing is None else timing**2
+    sd = np.sqrt(var_gps + sd_noise**2 + tim2)
     k = K_SIGMA
     b_i = np.abs(e_hat) + k * sd + wander
     b_i = np.where(np.isfinite(b_i), b_i, np.inf)
+    n_fitted = 0
+    if gps_fit is not None:
+        corr, ccov = gps_fit
+        have = np.asarray(np.isfinite(corr).all(1) & np.isfinite(ccov).all((1, 2)), bool)
+        if have.any():
+            c0 = np.where(have[:, None], corr, 0.0)
+            e_fit, _ = smooth_in_passes(d_raw - np.einsum("nak,nk->na", jac_pos, c0), t, pass_id)
+            jcj = np.einsum(
+                "nak,nkl,nal->na", jac_pos, np.where(have[:, None, None], ccov, 0.0), jac_pos
+            )
+            g_amp = np.sqrt(np.clip(jcj, 0, None)) + gps_noise_m * np.linalg.norm(jac_pos, axis=2)
+            sd_fit = np.sqrt(g_amp**2 + sd_noise**2 + tim2)
+            b_fit = np.abs(e_fit) + k * sd_fit
+            use = have[:, None] & np.isfinite(b_fit) & (b_fit < b_i)
+            b_i = np.where(use, b_fit, b_i)
+            e_hat = np.where(use, e_fit, e_hat)
+            sd = np.where(use, sd_fit, sd)
+            n_fitted = len(np.unique(pass_id[have]))
     axes = {"pitch": float(D(np.max(b_i[:, 0]))), "roll": float(D(np.max(b_i[:, 1])))}
     bound = max(axes.values())
     r_hat, _ = smooth_in_passes(resid, t, pass_id)
@@ -190,7 +233,9 @@ def verdict(
     bias_txt = ", ".join(f"{a} {bias[a]:+.2f} +/- {bsig[a]:.2f}" for a in keep)
     parts = [
         f"Attitude-estimate error <= {bound:.2f} deg (roll {axes['roll']:.2f}, pitch "
-        f"{axes['pitch']:.2f}; {k:g}-sigma bound over {n_pass} passes)."
+        f"{axes['pitch']:.2f}; {k:g}-sigma bound over {n_pass} passes"
+        + ("; GPS offsets fitted where the beacons separate them" if n_fitted else "")
+        + ")."
     ]
     if separable:
         parts.append(f"Constant bias {bias_txt} deg (1-sigma), told apart from the GPS.")
@@ -240,5 +285,37 @@ def verdict(
         k_sigma=k,
         text=" ".join(parts),
         bias_separable_axes=sep_axes,
+        bound_fitted_gps=n_fitted > 0,
     )
     return v, {"estimate": e_hat, "sd": sd, "bound": b_i}
+
+
+def fitted_gps(
+    fit: FitResult,
+    t: ArrayF,
+    pass_index: npt.NDArray[np.int64],
+    beacon_index: npt.NDArray[np.int64],
+) -> tuple[ArrayF, ArrayF] | None:
+    """The fitted GPS correction g^_i = o_k + v_k (t_i - t_mid,k) (n, 3) m and its
+    covariance (n, 3, 3) on every sample of a pass that saw two or more
+    beacons (nan elsewhere): where the layout separates the offset from the
+    bias. None without the full error model's fit."""
+    if not fit.modelled or len(fit.pass_gps) == 0:
+        return None
+    n = len(t)
+    corr = np.full((n, 3), np.nan)
+    cov = np.full((n, 3, 3), np.nan)
+    for k in range(len(fit.pass_gps)):
+        m = pass_index == k
+        if not m.any() or len(np.unique(beacon_index[m])) < 2:
+            continue
+        dt = t[m] - fit.pass_mid_s[k]
+        o, v = fit.pass_gps[k, :3], fit.pass_gps[k, 3:]
+        corr[m] = o[None, :] + dt[:, None] * v[None, :]
+        c = fit.pass_gps_cov[k]
+        cov[m] = (
+            c[None, :3, :3]
+            + dt[:, None, None] * (c[None, :3, 3:] + c[None, 3:, :3])
+            + dt[:, None, None] ** 2 * c[None, 3:, 3:]
+        )
+    return corr, cov

@@ -200,6 +200,7 @@ class Solution:
     offset_cov: ArrayF  # (K, 3, 3) m^2 of each pass's o_k
     chi2_red: float
     ok: bool
+    glob_cov: ArrayF | None = None  # (3 + 6K)^2: bias and every pass's (o_k, v_k)
 
 
 def solve(
@@ -249,7 +250,7 @@ def solve(
     bias_cov = cols[:3, :3]
     kp = lay.col_pass(np.arange(lay.n_pass))
     ocov = np.stack([cols[kp[k] : kp[k] + 3, kp[k] : kp[k] + 3] for k in range(lay.n_pass)])
-    return Solution(x0 + step, 0.5 * (bias_cov + bias_cov.T), ocov, chi2, True)
+    return Solution(x0 + step, 0.5 * (bias_cov + bias_cov.T), ocov, chi2, True, cols)
 
 
 def _schur_solve(

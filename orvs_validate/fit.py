@@ -76,6 +76,11 @@ class FitResult:
     sigma_eff: ArrayF = field(default_factory=lambda: np.zeros((0, 2)))  # (n, 2) rad, weights used
     inflation: float = 1.0  # variance factor applied to the data (chi-square x autocorrelation)
     modelled: bool = False  # bias and offsets from the full error model (model_fit)
+    # with it: each pass's GPS offset (m NED, at the pass middle) and velocity error
+    # (m/s) as (K, 6), their covariance (K, 6, 6) and the middles (K,) s
+    pass_gps: ArrayF = field(default_factory=lambda: np.zeros((0, 6)))
+    pass_gps_cov: ArrayF = field(default_factory=lambda: np.zeros((0, 6, 6)))
+    pass_mid_s: ArrayF = field(default_factory=lambda: np.zeros(0))
 
 
 def _jacobians(
@@ -229,11 +234,19 @@ def joint_fit(
     o = x[3:].reshape(n_pass, 3)
     ocov = np.stack([cov[3 + 3 * kk : 6 + 3 * kk, 3 + 3 * kk : 6 + 3 * kk] for kk in range(n_pass)])
     modelled = False
+    pass_gps, pass_gps_cov = np.zeros((0, 6)), np.zeros((0, 6, 6))
+    pass_mid = np.zeros(0)
     if t is not None:
         em = model or ErrorModel.from_survey(survey)
         nz = s0 if noise is None else noise
-        b_m, bcov_m, o_m, ocov_m, chi2_m, ok_m = model_fit(
-            t, q, p_ant, meas, nz, pass_id, n_pass, survey, em
+        mf = model_fit(t, q, p_ant, meas, nz, pass_id, n_pass, survey, em)
+        b_m, bcov_m, o_m, ocov_m, chi2_m, ok_m = (
+            mf.bias,
+            mf.bias_cov,
+            mf.offsets,
+            mf.offset_cov,
+            mf.chi2_red,
+            mf.ok,
         )
         if ok_m and np.isfinite(bcov_m).all():
             x = np.concatenate([b_m, o_m.reshape(-1)])
@@ -243,6 +256,7 @@ def joint_fit(
                 np.clip(np.r_[np.diag(bcov_m), np.diagonal(ocov_m, 0, 1, 2).reshape(-1)], 0, None)
             )
             o, ocov, chi2, modelled = o_m, ocov_m, chi2_m, True
+            pass_gps, pass_gps_cov, pass_mid = mf.pass_gps, mf.pass_gps_cov, mf.mid
         ok &= ok_m
     return FitResult(
         roll_bias=float(x[0]),
@@ -262,6 +276,9 @@ def joint_fit(
         floor_deg=float(np.degrees(floor)),
         bias_cov=np.asarray(cov[:3, :3], np.float64).copy(),
         modelled=modelled,
+        pass_gps=pass_gps,
+        pass_gps_cov=pass_gps_cov,
+        pass_mid_s=pass_mid,
         offset_cov=ocov,
         sigma_eff=sig,
         inflation=float(infl),
@@ -413,12 +430,10 @@ def model_fit(
     n_pass: int,
     survey: Survey,
     model: ErrorModel,
-) -> tuple[ArrayF, ArrayF, ArrayF, ArrayF, float, bool]:
+) -> ModelFit:
     """The joint fit under the full error model (:mod:`orvs_validate.error_model`):
-    Gauss-Newton about the per-sample corrections. Returns bias (3,) rad, its
-    covariance (3, 3) (scaled by the reduced chi-square when above 1), the
-    per-pass offsets (K, 3) m at the pass middles with their covariance
-    (K, 3, 3), the reduced chi-square and success."""
+    Gauss-Newton about the per-sample corrections; covariances scaled by the
+    reduced chi-square when above 1."""
     from orvs_validate import error_model as em
 
     lay = em.layout(t, pass_id, n_pass)
@@ -447,5 +462,37 @@ def model_fit(
     assert sol is not None
     # chi-square at the solution (the last solve's was at its start point)
     infl = max(sol.chi2_red, 1.0)
-    o = x[lay.col_pass(np.arange(n_pass))[:, None] + np.arange(3)[None, :]]
-    return x[:3], sol.bias_cov * infl, o, sol.offset_cov * infl, sol.chi2_red, ok
+    kp = lay.col_pass(np.arange(n_pass))
+    gp = x[kp[:, None] + np.arange(6)[None, :]]
+    gc = sol.glob_cov
+    pcov = (
+        np.stack([gc[c : c + 6, c : c + 6] for c in kp]) * infl
+        if gc is not None
+        else np.full((n_pass, 6, 6), np.nan)
+    )
+    return ModelFit(
+        bias=x[:3],
+        bias_cov=sol.bias_cov * infl,
+        offsets=gp[:, :3],
+        offset_cov=sol.offset_cov * infl,
+        pass_gps=gp,
+        pass_gps_cov=pcov,
+        mid=lay.mid,
+        chi2_red=sol.chi2_red,
+        ok=ok,
+    )
+
+
+@dataclass
+class ModelFit:
+    """:func:`model_fit`'s result (rad, m, m/s; covariances scaled by max(chi2, 1))."""
+
+    bias: ArrayF  # (3,) roll, pitch, yaw
+    bias_cov: ArrayF  # (3, 3)
+    offsets: ArrayF  # (K, 3) NED at each pass middle
+    offset_cov: ArrayF  # (K, 3, 3)
+    pass_gps: ArrayF  # (K, 6) offset and velocity error
+    pass_gps_cov: ArrayF  # (K, 6, 6)
+    mid: ArrayF  # (K,) s, each pass's middle
+    chi2_red: float
+    ok: bool

@@ -45,7 +45,10 @@ def test_reports_agree_with_binutils(arm_images: dict[str, Path]) -> None:
     assert summary["ram_bytes"] == sec[".data"] + sec[".bss"] + sec[".stack"]
     assert summary["stack_reserved_bytes"] >= 8192
     chain = summary["stack_worst_main_chain"]
-    assert chain[:2] == ["Reset_Handler", "main"] and "orvs_process_frame" in chain
+    # the measurement is the deepest chain: orvs_process_frame, or since the app
+    # calls it (issue 14) orvs_process_frame_beacons, whichever path is deeper
+    assert chain[:2] == ["Reset_Handler", "main"]
+    assert {"orvs_process_frame", "orvs_process_frame_beacons"} & set(chain)
     # Within budgets (else the build would have failed), with the frame of the core visible.
     assert summary["stack_worst_bytes"] <= summary["budget_stack_bytes"]
     assert summary["flash_bytes"] <= summary["budget_flash_bytes"]

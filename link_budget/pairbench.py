@@ -554,6 +554,9 @@ def run_pair_bench(
         "heading_sigma_deg": math.degrees(h_sig),
         "heading_crb_deg": hb.heading_sigma_deg,
         "heading_gap_to_bound_db": 20 * math.log10(math.degrees(h_sig) / hb.heading_sigma_deg),
+        # 1-sigma of that figure from the sample's size alone: a sample standard
+        # deviation of n Gaussian draws scatters by 1 / sqrt(2 (n - 1))
+        "heading_gap_se_db": 20 * math.log10(1.0 + 1.0 / math.sqrt(2.0 * (int(valid.sum()) - 1))),
         "crosstalk_deg": ct["max_deg"],
         "crosstalk_rms_deg": ct["rms_deg"],
         "crosstalk_untracked_deg": ctu["max_deg"],
@@ -602,7 +605,8 @@ def format_pair_table(obj: dict[str, Any]) -> str:
         f"{t['pair_distance_error_percent']:g}); per measurement sigma "
         f"{obj['pair_distance_sigma_percent']:.3f} %, bound {obj['pair_distance_crb_percent']:.3f} %",
         f"  heading sigma {obj['heading_sigma_deg']:.4f} deg, bound {obj['heading_crb_deg']:.4f} deg: "
-        f"heading_gap_to_bound_db {obj['heading_gap_to_bound_db']:.2f} (target <= "
+        f"heading_gap_to_bound_db {obj['heading_gap_to_bound_db']:.2f} "
+        f"+-{obj['heading_gap_se_db']:.2f} (target <= "
         f"{t['heading_gap_to_bound_db']:g})",
         f"  crosstalk_deg {obj['crosstalk_deg']:.4f} (10x neighbour, noise-free, max of "
         f"{obj['crosstalk_scene']['n_frames']} frames; target <= {t['crosstalk_deg']:g}); "

@@ -116,7 +116,8 @@ def smooth_in_passes(
     v: ArrayF, t: ArrayF, pass_id: npt.NDArray[np.int64], window_s: float = SMOOTH_S
 ) -> tuple[ArrayF, npt.NDArray[np.int64]]:
     """Centred moving average of ``v`` (n, m) over ``window_s`` within each
-    pass (samples in time order per pass), and the samples averaged (n,)."""
+    pass (samples in time order per pass), and the samples averaged (n,);
+    near a run's ends the window shrinks symmetrically (unbiased on a ramp)."""
     n = len(t)
     if n == 0:
         return v.copy(), np.zeros(0, np.int64)
@@ -131,8 +132,12 @@ def smooth_in_passes(
     start = first[run]
     stop = last[run]
     i = np.arange(n)
-    lo = np.maximum(i - h, start)
-    hi = np.minimum(i + h, stop)
+    # the window stays centred at a run's ends (narrower there, not one-sided):
+    # a one-sided average lags an error that ramps along the pass (a yaw bias
+    # on an off-axis beacon: 0.1 deg short of the truth at 5 deg in the matrix)
+    hh = np.minimum(h, np.minimum(i - start, stop - i))
+    lo = i - hh
+    hi = i + hh
     cs = np.concatenate([np.zeros((1, *v.shape[1:])), np.cumsum(v, axis=0)])
     cnt = hi - lo + 1
     shape = (n,) + (1,) * (v.ndim - 1)

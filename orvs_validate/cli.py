@@ -97,7 +97,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     b.add_argument(
         "--matrix",
         action="store_true",
-        help="run the bound test matrix instead (336 synthetic flights: bias x GPS grade x "
+        help="run the bound test matrix instead (456 synthetic flights: bias x GPS grade x "
         "passes x duration x drift, one beacon and the pair and square layouts; analytic "
         "sensor, in memory) and print its per-case table",
     )

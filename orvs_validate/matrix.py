@@ -64,7 +64,7 @@ LAT0, LON0, H0 = 40.0105, -105.2437, 1650.0
 
 
 def cases(fast: bool = False) -> list[dict[str, Any]]:
-    """The matrix (216 one-beacon cases and 120 several-beacon ones), or its
+    """The matrix (216 one-beacon cases and 240 several-beacon ones), or its
     fast subset for ``make test``: every grade and geometry, large and small
     biases; the RTK cases 5 min (the matrix's shortest: the bias target), the
     others 2 min; the several-beacon cases each layout with every grade."""
@@ -97,6 +97,9 @@ def _fast_layouts() -> list[dict[str, Any]]:
             ("square", -3.0, "thesis", "alternating"),
             ("square", 1.0, "cots", "one-way"),
             ("square", 0.3, "rtk", "one-way"),
+            # 5 deg of yaw ramps the angle error along the pass by 1 deg: the
+            # case that caught the bound's one-sided average at the run ends
+            ("square", -5.0, "rtk", "alternating"),
         )
     ]
 

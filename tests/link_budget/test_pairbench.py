@@ -118,6 +118,7 @@ def test_heading_gap_to_bound(bench: dict[str, Any]) -> None:
     the harmonic fit's loss at 1958 Hz)."""
     g = bench["heading_gap_to_bound_db"]
     assert 0.3 < g <= 1.5, g
+    assert 0.1 < bench["heading_gap_se_db"] < 0.2  # 2000 measurements
     assert g == pytest.approx(
         20 * math.log10(bench["heading_sigma_deg"] / bench["heading_crb_deg"])
     )

@@ -97,7 +97,7 @@ def test_bad_table_rejected(dsp) -> None:
                 c.replace(beacons=t)
     with pytest.raises(OrvsError, match="plan"):
         c.replace(beacons=good, plan=dsp.Plan.THESIS)
-    with pytest.raises(OrvsError, match="1..4 beacons"):
+    with pytest.raises(OrvsError, match=r"1\.\.4 beacons"):
         dsp.BeaconTable((1, 2, 3, 4, 5), (1.0,) * 5)
 
 

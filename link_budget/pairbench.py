@@ -61,6 +61,7 @@ import numpy as np
 import numpy.typing as npt
 
 from link_budget.frontend import FrontEnd
+from link_budget.timedomain import model_caltable
 from orvs.errors import OrvsError
 
 ArrayF = npt.NDArray[np.float64]
@@ -71,7 +72,6 @@ BASELINE_M = 10.0
 BENCH_VARIANT = "excess"  # as the one-beacon bench (link_budget.bench)
 FRAME_PERIOD_NS = 20_000_000  # one window per 50 Hz output
 FRAME_JITTER_NS = 1_000_000  # frames 20 .. 21 ms apart (as link_budget.sweep.phase_floor)
-CAL_NODES = 65
 CRB_FRAMES = 8  # frames whose bound is averaged (pair_measurements)
 # crosstalk scene (as tests/fw_core/test_multibeacon.py): beacon 1 weak, beacon 2 at
 # 10x, their sum on stage 3 so no stage fallback muddles the comparison
@@ -125,21 +125,6 @@ def clock_tolerance(fe: FrontEnd, clock: str) -> float:
         raise OrvsError(f"beacon clock {clock!r}: expected one of {list(CLOCKS)}")
     bc = fe.beacon_clock
     return bc.frequency_tolerance if clock == "crystal" else bc.rc_frequency_tolerance
-
-
-def model_caltable(fe: FrontEnd, n: int = CAL_NODES) -> bytes:
-    """A calibration table (firmware format) from the model's PSD map: nodes on an
-    n x n grid of ratios in [-1, 1]^2, each the angles whose ratios they are
-    (:func:`link_budget.timedomain.psd_angles`), i.e. a perfect calibration of
-    the model up to bilinear interpolation."""
-    from link_budget.timedomain import psd_angles
-    from orvs.caltable import CalTable
-
-    g = np.linspace(-1.0, 1.0, n)
-    xm, ym = np.meshgrid(g, g)  # [j, i]: row = Ym, column = Xm
-    ax, ay = psd_angles(fe, xm, ym)
-    nodes = np.stack([ax, ay], axis=-1)
-    return CalTable(n, n, -1.0, 1.0, -1.0, 1.0, fe.lens_fov_half_rad, nodes=nodes).to_bytes()
 
 
 def _core_frame(dsp: Any, w: Any) -> Any:

@@ -98,6 +98,22 @@ def psd_angles(
     return np.arctan(u / k), np.arctan(v / k)
 
 
+def model_caltable(fe: FrontEnd, n: int = 65) -> bytes:
+    """A calibration table (firmware format, :mod:`orvs.caltable`) of the model's
+    own PSD: nodes on an n x n grid of ratios in [-1, 1]^2, each the angles
+    [rad] whose ratios they are (:func:`psd_angles`), i.e. a perfect calibration
+    of this model up to the core's bilinear interpolation (< 0.001 deg inside
+    the housing FOV at n = 65). Stands in for orvs_cal's table where a test or
+    bench needs calibrated angles from simulated windows."""
+    from orvs.caltable import CalTable
+
+    g = np.linspace(-1.0, 1.0, n)
+    xm, ym = np.meshgrid(g, g)  # [j, i]: row = Ym, column = Xm
+    ax, ay = psd_angles(fe, xm, ym)
+    nodes = np.stack([ax, ay], axis=-1)
+    return CalTable(n, n, -1.0, 1.0, -1.0, 1.0, fe.lens_fov_half_rad, nodes=nodes).to_bytes()
+
+
 def optical_power_w(
     fe: FrontEnd, power_density_w_m2: float, angle_x: float, angle_y: float
 ) -> float:

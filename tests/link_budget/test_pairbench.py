@@ -14,6 +14,7 @@ from link_budget import multibeacon as MB
 from link_budget import pairbench as PB
 from link_budget.frontend import load_frontend
 from link_budget.pairgeom import pair_bound
+from link_budget.timedomain import model_caltable
 
 pytest.importorskip("scipy")  # the CRB's Cholesky
 
@@ -63,7 +64,7 @@ def test_pair_distance_uncalibrated_reads_long(fe: Any) -> None:
     by ~2.4 %: beyond the 1 % target."""
     scene = PB.pair_scene(fe)
     freqs = MB.plan_frequencies(fe, "pair")
-    nominal = PB.model_caltable(
+    nominal = model_caltable(
         fe.replace(**{"nonlinearity.edge_cubic": 0.0, "nonlinearity.cross_quadratic": 0.0})
     )
     m = PB.pair_measurements(fe, scene, freqs, n_frames=200, tolerance=1e-4, seed=2, table=nominal)
@@ -196,7 +197,7 @@ def test_model_caltable_inverts_the_psd(fe: Any) -> None:
     rng = np.random.default_rng(0)
     ax, ay = np.radians(rng.uniform(-11.5, 11.5, (2, 300)))
     xm, ym = psd_ratio(fe, ax, ay)
-    gx, gy, st = dsp.caltable_lookup(PB.model_caltable(fe), xm, ym)
+    gx, gy, st = dsp.caltable_lookup(model_caltable(fe), xm, ym)
     assert not st.any()
     err = np.degrees(np.hypot(gx - ax, gy - ay))
     assert err.max() < 1e-3

@@ -75,6 +75,21 @@ def test_bound_tracks_the_gps_grade(fast):
         assert c["bound_excess_deg"] <= 1.6 * slack + 0.3, c
 
 
+def test_average_is_centred_at_the_ends_of_a_run():
+    """The bound's within-pass average of a ramp (an error that grows along the
+    pass: a yaw bias seen by an off-axis beacon) is the ramp itself at every
+    sample, the run's ends included (a one-sided window there lags it by a
+    quarter window: 0.1 deg short of the truth with 5 deg of yaw)."""
+    from orvs_validate.bound import smooth_in_passes
+
+    t = np.arange(100) * 0.02
+    pid = np.repeat([0, 1], 50)
+    ramp = np.stack([t, -2.0 * t], -1)
+    got, cnt = smooth_in_passes(ramp, t, pid)
+    assert np.allclose(got, ramp, atol=1e-12)
+    assert cnt[0] == cnt[49] == cnt[50] == 1 and cnt[25] == 25  # narrower, not one-sided
+
+
 def _several(fast):
     return [c for c in fast["cases"] if c["layout"] != "one"]
 
@@ -145,13 +160,6 @@ def test_several_beacons_rtk_bias_tight(fast):
             assert 0.0 <= c["bound_excess_deg"] <= 0.3, c
             for ax in ("roll", "pitch"):
                 assert abs(c["bias_error_deg"][ax]) <= 0.06, c
-
-
-_NOT_YET = pytest.mark.xfail(
-    strict=True,
-    reason="issue 14 target not met yet: the joint fit's roll/pitch sigma without RTK is "
-    "4-60x the planner's (the fit helper's GPS error model is in progress)",
-)
 
 
 def test_square_tells_every_axis_from_the_gps_without_rtk(fast):

@@ -232,10 +232,12 @@ def run(args: argparse.Namespace) -> int:
               f"{r['slot_percent']:7.1f}")  # fmt: skip
     for r in res["results"]:
         print(f"{r['plan']:13s} {r['estimator']:10s} X/Y skew {r['xy_skew_us']:.1f} us")
-    for r in res.get("beacons", []):
-        print(f"beacons {r['beacons']}: joint fit {r['arm_instructions_joint_fit']} ARM, "
-              f"{r['m4_cycles_joint_fit']} M4 cycles; load {r['cpu_load_percent_at_50hz']:.1f} % "
-              f"at {r['output_hz']:.0f} Hz, {r['cpu_load_percent_every_frame']:.1f} % every frame")  # fmt: skip
+    for r in res.get("beacons", []):  # armbench.bench_multi's rows: through the loop
+        print(f"beacons {r['beacons']}: {r['arm_instructions_per_frame']} ARM "
+              f"({r['m4_cycles_per_frame']} M4 cycles) per frame, "
+              f"{r['arm_instructions_per_measurement']} per measurement; "
+              f"load {r['cpu_load_percent']:.1f} % at {r['rate_hz']:.0f} frames/s, "
+              f"{r['output_hz']:.0f} Hz output")  # fmt: skip
     print(
         f"worst case {res['worst_case']}: {res['worst_case_slot_percent']:.1f} % of its slot; "
         f"M4F at {MCU_HZ / 1e6:.0f} MHz; flash {res['flash_bytes']} B, RAM {res['ram_bytes']} B "

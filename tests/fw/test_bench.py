@@ -13,16 +13,21 @@ from orvs import resources
 from orvs.cli import main
 
 
-def test_bench_json(tmp_path) -> None:
-    """The issue's keys, from ARM counts: one row per plan and estimator with
-    arm_instructions_per_measurement, m4_cycles_per_measurement, rate_hz and
-    cpu_load_percent as the image runs, and the worst slot at the top level."""
+@pytest.fixture(scope="module")
+def bench_res(tmp_path_factory: pytest.TempPathFactory) -> dict:
     exe = str(resources.host_binary(release=True, must_exist=False))  # $ORVS_HOST overrides
     if not os.path.isfile(exe):
         pytest.fail(f"{exe} not built: run `make release`")
-    out = tmp_path / "bench.json"
+    out = tmp_path_factory.mktemp("bench") / "bench.json"
     assert main(["fw", "bench", "--frames", "4", "--host", exe, "--json", str(out)]) == 0
-    res = json.loads(out.read_text())
+    return json.loads(out.read_text())
+
+
+def test_bench_json(bench_res: dict) -> None:
+    """The issue's keys, from ARM counts: one row per plan and estimator with
+    arm_instructions_per_measurement, m4_cycles_per_measurement, rate_hz and
+    cpu_load_percent as the image runs, and the worst slot at the top level."""
+    res = bench_res
     assert {"flash_bytes", "ram_bytes", "results", "cases", "worst_case_slot_percent"} <= set(res)
     rows = {(r["plan"], r["estimator"]): r for r in res["results"]}
     assert set(rows) == {
@@ -59,20 +64,30 @@ def test_bench_json(tmp_path) -> None:
     assert 5.0 < sim["cpu_load_percent"] <= 25.0  # core + sampling interrupts + MAVLink
     assert res["worst_case_slot_percent"] <= 80.0
     assert abs(sim["xy_skew_us"]) <= 100.0
-    # several beacons (issue 14): the joint fit of both pairs per beacon count; the
+    # several beacons (issue 14), through the measurement loop
+    # (orvs_process_frame_beacons, armbench.bench_multi): per beacon count the
+    # image's frames at the locked plan, averaged to about 50 Hz output; the
     # one-beacon rows above keep their keys and values
     mb = {r["beacons"]: r for r in res["beacons"]}
     assert set(mb) == {1, 2, 4}
-    assert mb[1]["arm_instructions_joint_fit"] < mb[2]["arm_instructions_joint_fit"]
-    assert mb[2]["arm_instructions_joint_fit"] < mb[4]["arm_instructions_joint_fit"]
-    for r in mb.values():
-        assert 1.0 * r["arm_instructions_joint_fit"] <= r["m4_cycles_joint_fit"]
-        assert r["m4_cycles_joint_fit"] <= 2.5 * r["arm_instructions_joint_fit"]
-        at50 = r["m4_cycles_joint_fit"] * 50.0 / 168e6 * 100
-        assert r["cpu_load_percent_at_50hz"] == pytest.approx(at50, abs=0.006)
-    # the issue's target: four beacons at 50 Hz output (one frame fitted per output)
-    # within the 25 % load budget, with room for that frame's sampling and the app
-    assert 5.0 < mb[4]["cpu_load_percent_at_50hz"] <= 22.0
+    assert mb[1]["arm_instructions_per_frame"] < mb[2]["arm_instructions_per_frame"]
+    assert mb[2]["arm_instructions_per_frame"] < mb[4]["arm_instructions_per_frame"]
+    for nb, r in mb.items():
+        ipf, cyc = r["arm_instructions_per_frame"], r["m4_cycles_per_frame"]
+        assert 10_000 < ipf < 1_000_000
+        assert 1.0 * ipf <= cyc <= 2.5 * ipf
+        assert r["arm_instructions_per_output"] == pytest.approx(
+            ipf * r["windows_averaged"], rel=0.01
+        )
+        assert r["arm_instructions_per_measurement"] == pytest.approx(
+            r["arm_instructions_per_output"] / nb, rel=0.01
+        )
+        per_frame = cyc + r["sampling_cycles_per_frame"] + r["app_cycles_per_frame"]
+        assert r["cpu_load_percent"] == pytest.approx(
+            per_frame * r["rate_hz"] / 168e6 * 100, abs=0.01
+        )
+        assert 50.0 <= r["output_hz"] <= 100.0  # "at 50 Hz output"
+        assert r["measurements"] > 0  # the loop produced measurements in Unicorn
     thesis = rows[("thesis", "lockin")]
     assert thesis["xy_skew_us"] == pytest.approx(2100.0, rel=0.02)  # 2.1 ms per pair window
 
@@ -94,3 +109,13 @@ def test_arm_count_scales_with_the_work() -> None:
     assert armcount.classify("vfma.f32", "s0, s1, s2") == ("fpu_mac", False)
     assert armcount.classify("pop", "{r4, pc}") == ("load", True)
     assert armcount.CYCLES["load"] == 2 and armcount.BRANCH_REFILL == 2
+
+
+@pytest.mark.xfail(strict=True, reason="issue 14 target not met: four beacons through the "
+                   "loop cost ~30 % of the M4 at 50 Hz output (every frame fitted); see report")  # fmt: skip
+def test_four_beacons_at_50hz_within_the_load_budget(bench_res: dict) -> None:
+    """The issue's target: four beacons at 50 Hz output within the 25 % load
+    budget of the one-beacon path (above), as the image runs."""
+    mb = {r["beacons"]: r for r in bench_res["beacons"]}
+    assert mb[4]["output_hz"] >= 50.0
+    assert 5.0 < mb[4]["cpu_load_percent"] <= 25.0

@@ -21,7 +21,7 @@
       <entry value="128" name="ORVS_ST_OVERRUN"><description>Samples missing or late: frame incomplete.</description></entry>
       <entry value="256" name="ORVS_ST_BAD_INPUT"><description>Malformed frame.</description></entry>
       <entry value="512" name="ORVS_ST_CLOCK_FALLBACK"><description>HSE failed; running from HSI.</description></entry>
-      <entry value="1024" name="ORVS_ST_SWITCHING"><description>Several beacons, this beacon's message: a beacon switched on or off inside the window (its axes are then also NO_SIGNAL). Dialect version 2.</description></entry>
+      <entry value="1024" name="ORVS_ST_SWITCHING"><description>Several beacons, this beacon's message: a beacon switched on or off inside a window of this measurement (the guard comb tripped); that window was left out of every beacon's average on that axis, and the axis is NO_SIGNAL where nothing was left. Dialect version 2.</description></entry>
       <entry value="2048" name="ORVS_ST_FREQ_UNLOCKED"><description>Several beacons, this beacon's message: its frequency is not tracked yet (fitted at the table's nominal); the angles are usable. Dialect version 2.</description></entry>
     </enum>
     <enum name="ORVS_ESTIMATOR">

@@ -6,8 +6,8 @@ The windows are the time-domain model's (``link_budget.multibeacon.synth_windows
 the virtual sensor's signal source) with two beacons at the sampling-locked pair
 plan (fs_ch / 24, fs_ch / 12: orvs_fw/core/README.md "Several beacons"), seen from
 40 m above a 10 m pair, 1 m along and 2 m across its bisector. The sensor runs
-with a calibration table of the model's own PSD (``link_budget.timedomain.psd_angles``
-on a grid): the table's job, so that the angles, and with them the distance, are
+with a calibration table of the model's own PSD
+(``link_budget.timedomain.model_caltable``): the table's job, so that the angles, and with them the distance, are
 the sensor's and not the nominal lens model's (uncalibrated, the pair reads 2.4 %
 long: tests/fw_core/test_pair_distance.py).
 
@@ -39,7 +39,6 @@ import pytest
 from pymavlink.dialects.v20 import common
 
 from orvs import protocol, status, windows
-from orvs.caltable import CalTable
 
 S, C = protocol.SENSOR_SYSID, protocol.SENSOR_COMPID
 H = 40.0  # m above the pair
@@ -99,18 +98,11 @@ def _windows(model: Any, lit: tuple[bool, bool] = (True, True), seed: int = 4) -
 
 @pytest.fixture(scope="module")
 def cal_table(model: Any, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The model's PSD inverted on a 65 x 65 grid over ratios +/-0.9."""
-    from link_budget.timedomain import psd_angles
+    """The model's PSD as a calibration table (link_budget.timedomain.model_caltable)."""
+    from link_budget.timedomain import model_caltable
 
-    fe = model[0]
-    g = np.linspace(-0.9, 0.9, 65)
-    xm, ym = np.meshgrid(g, g)  # nodes[j, i] at (xm_i, ym_j)
-    ax, ay = psd_angles(fe, xm, ym)
-    nodes = np.stack([ax, ay], axis=-1)
-    fov = math.radians(fe.optics.fov_half_deg)
-    t = CalTable(65, 65, -0.9, 0.9, -0.9, 0.9, fov, 0x14, 0, nodes)
     path = tmp_path_factory.mktemp("bcn") / "model.orvc"
-    path.write_bytes(t.to_bytes())
+    path.write_bytes(model_caltable(model[0]))
     return path
 
 

@@ -15,6 +15,33 @@ from orvs.errors import OrvsError
 _MARKERS = {"rectified": "o", "lockin": "s"}
 
 
+def _pyplot(out: Path) -> Any:
+    """matplotlib.pyplot on the file backend, after checking the format of
+    ``out`` (from its suffix: .png or .svg)."""
+    if out.suffix.lower() not in (".png", ".svg"):
+        raise OrvsError(f"{out}: plot format from the file name: expected .png or .svg")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(plt: Any, fig: Any, out: Path) -> Path:
+    """Write the figure through a temporary file and a rename (a reader never sees
+    half a PNG) and close it."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
+    try:
+        fig.savefig(tmp, dpi=140)
+        tmp.replace(out)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+    return out
+
+
 def plot_sweep(
     fe: FrontEnd,
     sweep: dict[str, Any],
@@ -28,12 +55,7 @@ def plot_sweep(
     ``sweep`` is the object `orvs link-budget sweep --json` writes: ``configs``
     (list of {label, plan, estimator, windows_averaged, points: [...]}) and
     ``power_densities_w_m2``."""
-    if out.suffix.lower() not in (".png", ".svg"):
-        raise OrvsError(f"{out}: plot format from the file name: expected .png or .svg")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot(out)
 
     from link_budget import analytic
 
@@ -112,11 +134,7 @@ def plot_sweep(
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=140)
-    plt.close(fig)
-    tmp.replace(out)
+    _save(plt, fig, out)
     if not math.isfinite(float(pred[0])):
         raise OrvsError("prediction not finite")
     return out
@@ -125,12 +143,7 @@ def plot_sweep(
 def plot_two_beacons(sweep: dict[str, Any], out: Path) -> Path:
     """Fig. 6.8-style plot of :func:`link_budget.multibeacon.two_beacon_sweep`
     (the template ORACLE, labelled so): each beacon alone and with the others."""
-    if out.suffix.lower() not in (".png", ".svg"):
-        raise OrvsError(f"{out}: plot format from the file name: expected .png or .svg")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot(out)
 
     rows = sweep["rows"]
     phi = np.array([r["power_density_w_m2"] for r in rows]) * 1e3
@@ -159,12 +172,7 @@ def plot_two_beacons(sweep: dict[str, Any], out: Path) -> Path:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=140)
-    plt.close(fig)
-    tmp.replace(out)
-    return out
+    return _save(plt, fig, out)
 
 
 def plot_pair_range(sweep: dict[str, Any], out: Path) -> Path:
@@ -172,12 +180,7 @@ def plot_pair_range(sweep: dict[str, Any], out: Path) -> Path:
     through the core) against range: left, each beacon's angle sigma and the
     heading sigma [deg]; right, the distance sigma [% of distance]; points
     measured, lines the Cramer-Rao bounds."""
-    if out.suffix.lower() not in (".png", ".svg"):
-        raise OrvsError(f"{out}: plot format from the file name: expected .png or .svg")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot(out)
 
     rows = sweep["rows"]
     rng = np.array([r["range_m"] for r in rows])
@@ -219,9 +222,4 @@ def plot_pair_range(sweep: dict[str, Any], out: Path) -> Path:
         fontsize=8,
     )
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=140)
-    plt.close(fig)
-    tmp.replace(out)
-    return out
+    return _save(plt, fig, out)

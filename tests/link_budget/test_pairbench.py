@@ -168,7 +168,9 @@ def test_per_beacon_noise_against_its_bound(bench: dict[str, Any]) -> None:
             assert g == pytest.approx(20 * math.log10(s / c))
             assert s * s > 0.9 * (c * c + f * f)
     f0, f1 = (b["phase_floor_deg"] for b in bench["per_beacon"])
-    assert max(f0) < 0.015 and 0.04 < min(f1) < 0.12  # fs/24 vs fs/12 (README)
+    # fs/24 vs fs/12: the figures link_budget/README.md "Two beacons through the core"
+    # quotes; a core that fits the whole waveform passes below 0.04 (update both)
+    assert max(f0) < 0.015 and 0.04 < min(f1) < 0.12, (f0, f1, "README's phase floor changed")
     # a whole-waveform fit (the template ORACLE, each channel at its own sample
     # times) has no such floor: the core's harmonic fit is what leaves it
     for b in bench["per_beacon"]:

@@ -404,3 +404,34 @@ def test_a_thesis_plan_header_does_not_break_a_running_table(
     assert r.rc == 0
     assert "plan 0 refused (a beacon table needs plan 1" in r.stderr
     assert {m.beacon_id for m in r.of(protocol.MEASUREMENT)} == {ID1, ID2}
+
+
+def test_four_beacons_each_with_its_id(run: Any, enc: Any, model: Any, cal_table: Path) -> None:
+    """A square of four (6 m, 40 m below) at the board's default frequencies (the
+    table's entries left at their defaults: only the ids and ORVS_BCN_N set): four
+    messages per output, each id with its own beacon's direction. Identity only:
+    the corners are 4.3 deg apart, the tolerance 1 deg, since the core's fit leaves
+    0.3-0.4 deg at fs_ch / 6 (3.9 kHz; link_budget/README.md, the phase floor at low
+    divisors)."""
+    fe, mb, freqs = model
+    fs_ch = freqs[0] * 24.0
+    div = (24, 12, 48, 6)  # the defaults' order (test_defaults_are_...)
+    ids = (11, 12, 13, 14)
+    corners = [np.array([x, y, 0.0]) for x, y in ((-3, -3), (-3, 3), (3, 3), (3, -3))]
+    specs = [
+        mb.BeaconSpec(k, fs_ch / m, 0.3e-3, *_angles(p), 3e-5 * (k - 1.5), 0.7 * k)
+        for k, (m, p) in enumerate(zip(div, corners, strict=True))
+    ]
+    frames, _ = mb.synth_windows(fe, specs, n_frames=80, seed=9)
+    data = windows.encode_header(1) + b"".join(windows.encode_frame(f) for f in frames)
+    sets = [(protocol.PARAM_BCN_ID[k], ids[k]) for k in range(4)] + [(protocol.PARAM_BCN_N, 4)]
+    r = run(data, mavlink_in=_pack(enc, sets), args=["--table-file", str(cal_table)])
+    assert r.rc == 0, r.stderr
+    meas = r.of(protocol.MEASUREMENT)
+    assert [m.beacon_id for m in meas[:8]] == [*ids, *ids]
+    for bid, p in zip(ids, corners, strict=True):
+        got = [m for m in meas[4 * SETTLE :] if m.beacon_id == bid]
+        assert len(got) >= 80 - SETTLE - 2 and all(_valid(m) for m in got)
+        ax, ay = _angles(p)
+        assert abs(np.mean([m.angle_x for m in got]) - ax) < math.radians(1.0)
+        assert abs(np.mean([m.angle_y for m in got]) - ay) < math.radians(1.0)

@@ -429,6 +429,11 @@ def phase_floor(
     return np.degrees(np.nanstd(e, axis=0))
 
 
+def _mean(x: ArrayF) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.mean(x)) if x.size else math.nan
+
+
 def _std(x: ArrayF) -> float:
     x = x[np.isfinite(x)]
     return float(np.std(x, ddof=1)) if x.size > 2 else math.nan
@@ -471,12 +476,18 @@ def run_pair_bench(
     )
     ang = m["angles_rad"]
     valid = np.isfinite(ang.reshape(len(ang), 4)).all(axis=1)
+    if valid.sum() < max(10, n // 2):
+        raise OrvsError(
+            f"pair bench: beacon {beacon} at {scene.range_m:.1f} m ({scene.power_density_w_m2 * 1e3:.3g} "
+            f"mW/m^2 each) clips both stages in {1 - valid.mean():.0%} of the windows; "
+            "choose a dimmer beacon (--pair-beacon) or a larger --height-m"
+        )
     sig = np.array([[_std(ang[:, b, k]) for k in range(2)] for b in range(2)])  # rad
     crb = m["crb_rad"]
     tr = m["true_angles_rad"]
     hb = pair_bound(tr.reshape(4), crb.reshape(4), baseline_m)
     d = m["distance_m"]
-    d_mean = float(np.nanmean(d))
+    d_mean = _mean(d)
     d_true = m["true_distance_m"]
     h_sig = _std(np.unwrap(m["heading_rad"][valid]))
     d_sig = _std(d)
@@ -491,7 +502,7 @@ def run_pair_bench(
     floor_orc = phase_floor(fe, scene, freqs, tolerance=tol, table=table, n_frames=40, oracle=True)
     beacons = []
     for b in range(2):
-        bias = np.nanmean(ang[:, b], axis=0) - tr[b]
+        bias = np.array([_mean(ang[:, b, k]) for k in range(2)]) - tr[b]
         beacons.append(
             {
                 "beacon": b,
@@ -667,7 +678,7 @@ def range_sweep(
                 "heading_crb_deg": hb.heading_sigma_deg,
                 "distance_sigma_percent": 100.0 * _std(d) / scene.distance_m,
                 "distance_crb_percent": hb.distance_sigma_percent,
-                "distance_error_percent": 100.0 * (float(np.nanmean(d)) / scene.distance_m - 1.0),
+                "distance_error_percent": 100.0 * (_mean(d) / scene.distance_m - 1.0),
             }
         )
     return {

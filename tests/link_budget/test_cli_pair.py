@@ -70,6 +70,9 @@ def test_bench_two_beacons_text_and_errors(
     assert rc == 2 and "--frequencies" in err and "'1000,x'" in err
     rc, _, err = run(capsys, "bench", "--beacons", "2", "--plan", "trio")
     assert rc == 2 and "trio" in err
+    # beacon A's 31 mW/m^2 at 40 m clips both stages: refused, not a table of NaN
+    rc, _, err = run(capsys, "bench", "--beacons", "2", "--pair-beacon", "A", "--n", "20")
+    assert rc == 2 and "clips both stages" in err and "Traceback" not in err
 
 
 def test_pair_plot_png(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

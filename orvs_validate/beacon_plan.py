@@ -27,6 +27,13 @@ covariance is the bias block of the inverse. Jacobians are central
 differences of :func:`orvs.geometry.beacon_vector_sensor` (the predict step of
 ``orvs validate``), so the planner and the validation share one model.
 
+:func:`model_plan` plans under the validation's full error model instead
+(:mod:`orvs_validate.error_model`: the GPS's correlated per-fix error and the
+estimate's wander continuous across the flight added, the beacon survey and the
+calibration residual left out), by the very solve ``orvs validate run`` fits
+with; ``orvs validate bench`` compares each recovered sigma with it on the
+passes as flown (:class:`PassSpec`).
+
 Frames: NED, body FRD, sensor S (default mounting: looking down, x forward).
 Beacon layouts are (north, east) in m relative to the point the passes cross.
 """
@@ -42,6 +49,7 @@ import numpy as np
 import numpy.typing as npt
 
 from orvs import geometry
+from orvs.survey import GPS_GRADE_DEFAULTS
 from orvs_validate.error_model import ErrorModel
 
 ArrayF = npt.NDArray[np.float64]
@@ -58,10 +66,9 @@ class GpsGrade:
     velocity_m_s: float
 
 
+# the grades' per-pass offset and drift: one home, the survey's [gps] defaults
 GPS_GRADES: dict[str, GpsGrade] = {
-    "rtk": GpsGrade("rtk", 0.02, 0.01),
-    "cots": GpsGrade("cots", 3.0, 0.1),
-    "thesis": GpsGrade("thesis", 5.0, 0.4),
+    g: GpsGrade(g, d["offset_sigma_m"], d["drift_rate_mps"]) for g, d in GPS_GRADE_DEFAULTS.items()
 }
 
 from orvs_sim.flight.layouts import LAYOUTS  # noqa: E402  (one home: the simulator's)

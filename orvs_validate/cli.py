@@ -259,6 +259,12 @@ def _register_plan_beacons(sub: argparse._SubParsersAction) -> None:  # type: ig
     )
     p.add_argument("--passes", type=C.int_range(1, 1000), default=8, help="passes per flight")
     p.add_argument(
+        "--pass-interval-s",
+        type=C.positive_float("s"),
+        default=40.0,
+        help="time between passes (the full error model's wander persists from pass to pass)",
+    )
+    p.add_argument(
         "--fov-half-deg",
         type=C.float_range(0.0, 60.0),
         default=None,
@@ -329,7 +335,9 @@ def _plan_beacons(args: argparse.Namespace) -> int:
     )
     sigma_fn = None if args.sigma_deg else bp.link_budget_sigma(args.beacon)
     layouts = args.layout or list(bp.LAYOUTS)
-    infos, results, needs = [], [], []
+    from orvs_validate.error_model import ErrorModel
+
+    infos, results, needs, full = [], [], [], []
     for lay in layouts:
         fi = bp.flight_information(lay, args.gps, pattern, errors, args.passes, sigma_fn)
         if not np.any(np.all(fi.geometry.in_view, axis=0)):
@@ -338,6 +346,12 @@ def _plan_beacons(args: argparse.Namespace) -> int:
                 f"{args.height_m:g} m with +/-{fov:g} deg; bring them closer"
             )
         r = bp.plan(lay, args.gps, pattern, errors, args.passes, sigma_fn)
+        # the validation's own error model (what `orvs validate run` fits): the
+        # grade's per-fix GPS error and the estimate's wander added
+        full.append(
+            bp.model_plan(lay, ErrorModel.from_grade(args.gps), pattern, errors, args.passes,
+                          sigma_fn, pass_interval_s=args.pass_interval_s)
+        )  # fmt: skip
         infos.append(fi)
         results.append(r)
         needs.append(bp.survey_requirement(fi, errors, args.target_deg))
@@ -358,8 +372,13 @@ def _plan_beacons(args: argparse.Namespace) -> int:
                 # null where any survey does, and target_reachable false where none does
                 "survey_needed_m": {k: (None if math.isinf(v) else v) for k, v in need.items()},
                 "target_reachable": {k: v > 0 for k, v in need.items()},
+                # under the validation's full error model (orvs_validate/error_model.py)
+                "full_model": {
+                    "sigma_pass_deg": m.sigma_pass_deg,
+                    "sigma_flight_deg": m.sigma_flight_deg,
+                },
             }
-            for r, fi, need in zip(results, infos, needs, strict=True)
+            for r, fi, need, m in zip(results, infos, needs, full, strict=True)
         ],
         "recommended": best.layout,
     }
@@ -374,7 +393,7 @@ def _plan_beacons(args: argparse.Namespace) -> int:
             f"{args.height_m:g} m, noise: {out['noise']}",
             f"{'layout':10s} {'in view':>8s}  {'per pass r/p/y':>23s}  {'per flight r/p/y':>23s}  survey needed",
         ]
-        for r, need in zip(results, needs, strict=True):
+        for r, need, m in zip(results, needs, full, strict=True):
             sp, sf = r.sigma_pass_deg, r.sigma_flight_deg
             finite = [v for v in need.values() if 0 < v < math.inf]
             lost = [k for k, v in need.items() if v == 0]
@@ -386,7 +405,18 @@ def _plan_beacons(args: argparse.Namespace) -> int:
                 f"{sp['roll']:7.3f} {sp['pitch']:7.3f} {sp['yaw']:7.3f}  "
                 f"{sf['roll']:7.3f} {sf['pitch']:7.3f} {sf['yaw']:7.3f}  {need_txt}"
             )
+            mp, mf = m.sigma_pass_deg, m.sigma_flight_deg
+            lines.append(
+                f"{'  + model':10s} {'':8s}  "
+                f"{mp['roll']:7.3f} {mp['pitch']:7.3f} {mp['yaw']:7.3f}  "
+                f"{mf['roll']:7.3f} {mf['pitch']:7.3f} {mf['yaw']:7.3f}"
+            )
         ok = 3 * max(best.sigma_flight_deg.values()) <= args.target_deg
+        lines.append(
+            "  + model: with the validation's full error model (the grade's per-fix GPS error, "
+            "the estimate's wander; what `orvs validate run` fits; without the beacon survey and "
+            "calibration residual of the row above)"
+        )
         lines.append(
             f"recommended: {best.layout} "
             + (

@@ -47,9 +47,13 @@ beyond what the data show).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from orvs.survey import Survey
 
 ArrayF = npt.NDArray[np.float64]
 ArrayI = npt.NDArray[np.int64]
@@ -71,19 +75,41 @@ class ErrorModel:
     att_noise_corr_s: float = 0.1
 
     @classmethod
-    def from_survey(cls, survey: object) -> ErrorModel:
-        """The survey's stated model (``[gps]``, ``[estimate]``; orvs/survey.py)."""
-        s = survey
+    def from_grade(cls, grade: str) -> ErrorModel:
+        """A survey's model with only ``[gps] grade`` given (every other key its default)."""
+        from orvs.survey import GPS_GRADE_DEFAULTS, SCHEMA
+
+        g = GPS_GRADE_DEFAULTS[grade]
+        est = {k: v[1] for k, v in SCHEMA["estimate"].items()}
         return cls(
-            gps_offset_m=float(s.gps_offset_sigma_m),  # type: ignore[attr-defined]
-            gps_velocity_mps=float(s.gps_drift_rate_mps),  # type: ignore[attr-defined]
-            gps_noise_m=float(getattr(s, "gps_noise_m", 0.0)),
-            gps_noise_corr_s=float(getattr(s, "gps_noise_corr_s", 1.0)),
-            att_wander_rad=tuple(np.radians(getattr(s, "wander_deg", (0.0,) * 3))),  # type: ignore[arg-type]
-            att_wander_corr_s=float(getattr(s, "wander_corr_s", 60.0)),
-            att_noise_rad=tuple(np.radians(getattr(s, "att_noise_deg", (0.0,) * 3))),  # type: ignore[arg-type]
-            att_noise_corr_s=float(getattr(s, "att_noise_corr_s", 0.1)),
+            gps_offset_m=g["offset_sigma_m"],
+            gps_velocity_mps=g["drift_rate_mps"],
+            gps_noise_m=g["noise_m"],
+            gps_noise_corr_s=g["noise_corr_s"],
+            att_wander_rad=_rad3(est["wander_deg"]),
+            att_wander_corr_s=float(est["wander_corr_s"]),  # type: ignore[arg-type]
+            att_noise_rad=_rad3(est["noise_deg"]),
+            att_noise_corr_s=float(est["noise_corr_s"]),  # type: ignore[arg-type]
         )
+
+    @classmethod
+    def from_survey(cls, survey: Survey) -> ErrorModel:
+        """The survey's stated model (``[gps]``, ``[estimate]``; orvs/survey.py)."""
+        return cls(
+            gps_offset_m=survey.gps_offset_sigma_m,
+            gps_velocity_mps=survey.gps_drift_rate_mps,
+            gps_noise_m=survey.gps_noise_m,
+            gps_noise_corr_s=survey.gps_noise_corr_s,
+            att_wander_rad=_rad3(survey.wander_deg),
+            att_wander_corr_s=survey.wander_corr_s,
+            att_noise_rad=_rad3(survey.att_noise_deg),
+            att_noise_corr_s=survey.att_noise_corr_s,
+        )
+
+
+def _rad3(v: object) -> tuple[float, float, float]:
+    a = np.radians(np.asarray(v, float).reshape(3))
+    return (float(a[0]), float(a[1]), float(a[2]))
 
 
 @dataclass

@@ -32,6 +32,15 @@
    rho of the residuals within passes, so the covariance does not treat
    correlated samples as independent.
 
+   With the sample times (``joint_fit(..., t=t)``, what ``orvs validate run``
+   does) the bias, its covariance and the per-pass offsets come instead from
+   :func:`model_fit`: the full error model of :mod:`orvs_validate.error_model`
+   (per-pass offset and velocity error, the GPS's correlated per-fix error, the
+   estimate's slow and fast wander, the sensor's own noise; no floor, no
+   jackknife: the model carries what they stood in for), the one solve the
+   layout planner also uses. The floor, autocorrelation and ``sigma_eff`` above
+   are still computed: the verdict's noise of the averaged residual uses them.
+
 2. :func:`per_pass_offsets`: the thesis's comparison (7.4: "a gradient descent
    optimizer to find the most likely GPS position measurement drift at the
    time of each pass"), scipy.optimize.least_squares pass by pass, no bias.

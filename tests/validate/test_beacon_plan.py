@@ -169,6 +169,20 @@ def test_cli_json_and_plot(tmp_path):
     assert out["recommended"] in ("pair", "custom")
     assert (tmp_path / "plan.png").stat().st_size > 10_000
     assert json.loads((tmp_path / "plan.json").read_text())["gps"] == "cots"
+    # beside the Fisher table, the validation's full error model (what the fit
+    # fits): the same solve the bench's oracle uses, so the same figures
+    from orvs_validate.error_model import ErrorModel
+
+    pair = out["layouts"][0]["full_model"]["sigma_flight_deg"]
+    want = bp.model_plan(
+        "pair", ErrorModel.from_grade("cots"), bp.Pattern(headings_deg=(0.0, 180.0)),
+        bp.Errors(sigma_deg=0.01), 8, pass_interval_s=40.0,
+    ).sigma_flight_deg  # fmt: skip
+    for ax in ("roll", "pitch", "yaw"):
+        assert pair[ax] == pytest.approx(want[ax], rel=1e-6), ax
+    # the wander keeps the flight's yaw from averaging down as the Fisher table's does
+    fisher = out["layouts"][0]["sigma_flight_deg"]
+    assert pair["yaw"] > 2 * fisher["yaw"]
 
 
 @pytest.mark.parametrize("bad", ["0,1;2", "nan,0", "hexagon"])

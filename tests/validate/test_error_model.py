@@ -120,3 +120,57 @@ def test_banded_schur_solve_equals_a_dense_solve() -> None:
     np.testing.assert_allclose(sol.x, x, rtol=1e-6, atol=1e-9)
     cov = np.linalg.inv(n)[:3, :3]
     np.testing.assert_allclose(sol.bias_cov, cov, rtol=1e-6, atol=1e-9 * np.max(np.abs(cov)))
+
+
+# the survey's keys of the model (orvs/survey.py [gps] grade / noise_m / noise_corr_s, [estimate])
+BEACON = """[beacon]
+lat_deg = 40.01
+lon_deg = -105.24
+height_m = 1650.0
+"""
+
+
+def _survey(tmp_path, text: str):
+    from orvs.survey import load_survey
+
+    p = tmp_path / "s.toml"
+    p.write_text(BEACON + text)
+    return load_survey(p)
+
+
+def test_survey_grade_sets_the_model_defaults_and_keys_override(tmp_path) -> None:
+    from orvs.survey import GPS_GRADE_DEFAULTS
+
+    s = _survey(tmp_path, '[gps]\ngrade = "cots"\n')
+    m = em.ErrorModel.from_survey(s)
+    assert (m.gps_offset_m, m.gps_velocity_mps, m.gps_noise_m, m.gps_noise_corr_s) == tuple(
+        GPS_GRADE_DEFAULTS["cots"][k]
+        for k in ("offset_sigma_m", "drift_rate_mps", "noise_m", "noise_corr_s")
+    )
+    assert m == em.ErrorModel.from_grade("cots")
+    s = _survey(
+        tmp_path, '[gps]\ngrade = "cots"\nnoise_m = 0.5\n[estimate]\nwander_deg = [0.1, 0.2, 0.3]\n'
+    )
+    m = em.ErrorModel.from_survey(s)
+    assert m.gps_noise_m == 0.5 and m.gps_offset_m == 3.0
+    np.testing.assert_allclose(np.degrees(m.att_wander_rad), [0.1, 0.2, 0.3])
+    # no grade: the one nearest the stated absolute error (old RTK surveys stay RTK)
+    assert _survey(tmp_path, "[gps]\noffset_sigma_m = 0.02\n").gps_noise_m == 0.02
+    assert _survey(tmp_path, "").gps_grade == "thesis"
+
+
+@pytest.mark.parametrize(
+    ("text", "msg"),
+    [
+        ('[gps]\ngrade = "gold"\n', "gps.grade = 'gold': expected one of rtk, cots, thesis"),
+        ("[gps]\nnoise_m = -1.0\n", "gps.noise_m = -1.0"),
+        ("[estimate]\nwander_deg = [0.1, -0.1, 0.1]\n", "estimate.wander_deg"),
+        ("[estimate]\nnoise_deg = [0.1, 0.1]\n", "estimate.noise_deg: expected a list of 3"),
+        ("[estimate]\nwander_corr_s = 0.0\n", "estimate.wander_corr_s = 0.0"),
+    ],
+)
+def test_survey_model_keys_refuse_bad_values(tmp_path, text: str, msg: str) -> None:
+    from orvs.errors import OrvsError
+
+    with pytest.raises(OrvsError, match=msg.replace("[", r"\[").replace("(", r"\(")):
+        _survey(tmp_path, text)

@@ -291,27 +291,33 @@ static void inverse_column(int np, const float L[MB_TRI], int off, int col, int 
         W[i][j] = x[off + i];
 }
 
-/* Column col of M^-1 from its factor L into Minv[i ld + col], every row i. */
-static void inverse_full_column(int np, const float L[MB_TRI], int col, float *Minv, int ld)
+/* M^-1 from its Cholesky factor L (packed, inverted in place to L^-1: column
+ * by column, each from the original columns to its right), then M^-1 =
+ * L^-T L^-1 into Minv (row-major, leading dimension ld): np^3 / 3 products
+ * instead of the np^3 of solving for each column. */
+static void inverse_full(int np, float L[MB_TRI], float *Minv, int ld)
 {
-    float y[MB_NP_MAX], x[MB_NP_MAX];
-    for (int i = 0; i < col; i++)
-        y[i] = 0.0f;
-    for (int i = col; i < np; i++) {
-        float s = (i == col) ? 1.0f : 0.0f;
-        const float *row = &L[TRI(i, 0)];
-        for (int k = col; k < i; k++)
-            s -= row[k] * y[k];
-        y[i] = s / row[i];
-    }
-    for (int i = np - 1; i >= 0; i--) {
-        float s = y[i];
-        for (int k = i + 1; k < np; k++)
-            s -= L[TRI(k, i)] * x[k];
-        x[i] = s / L[TRI(i, i)];
+    for (int j = 0; j < np; j++) {
+        float col[MB_NP_MAX];
+        col[j] = 1.0f / L[TRI(j, j)];
+        for (int i = j + 1; i < np; i++) {
+            const float *row = &L[TRI(i, 0)];
+            float s = 0.0f;
+            for (int k = j; k < i; k++)
+                s += row[k] * col[k];
+            col[i] = -s / row[i];
+        }
+        for (int i = j; i < np; i++)
+            L[TRI(i, j)] = col[i];
     }
     for (int i = 0; i < np; i++)
-        Minv[i * ld + col] = x[i];
+        for (int j = 0; j <= i; j++) {
+            float s = 0.0f;
+            for (int k = i; k < np; k++)
+                s += L[TRI(k, i)] * L[TRI(k, j)];
+            Minv[i * ld + j] = s;
+            Minv[j * ld + i] = s;
+        }
 }
 
 /* C += R W R^T for a channel fitted in its window basis and rotated to t_ref
@@ -458,10 +464,67 @@ static float guard_power(const chan_fit_t cf[2], const basis_t *B, int k,
 }
 
 
+/* G(th) = sum_{j=0}^{m-1} e^{i th j} = e^{i th (m-1)/2} sin(m th/2) / sin(th/2)
+ * (m e^{i th (m-1)/2} where th is a multiple of 2 pi). */
+static void geom_sum(float th, uint16_t m, float *re, float *im)
+{
+    float sh, ch, sm, cm, sp, cp;
+    fm_sincosf(0.5f * th, &sh, &ch);
+    fm_sincosf(0.5f * th * (float)m, &sm, &cm);
+    fm_sincosf(0.5f * th * (float)(m - 1u), &sp, &cp);
+    const float a = fabsf(sh) > 1e-6f ? sm / sh : (float)m * (ch * cm >= 0.0f ? 1.0f : -1.0f);
+    *re = a * cp;
+    *im = a * sp;
+}
+
+/* The normal matrix of the window basis {1, cos th_L j, sin th_L j: every line
+ * L = (basis entry, harmonic)}, j = 0 .. m-1, in closed form into packed M:
+ * every product of two lines is a sum of cos/sin of (th_1 -/+ th_2) j, and
+ * each such sum a geometric series (geom_sum). Same matrix as summing the
+ * basis products sample by sample (fit_pair_shared) up to float rounding, for
+ * ~L^2 phasor pairs instead of m L^2 / 2 products (a rebuild of four beacons:
+ * ~450k -> ~40k ARM instructions). */
+static void gram_closed_multi(const basis_t *B, uint16_t m, uint32_t step, float M[MB_TRI])
+{
+    float th[MB_NP_MAX];
+    int ci[MB_NP_MAX];
+    int nl = 0;
+    for (int k = 0; k < B->nb; k++)
+        for (int h = 0; h < B->nh[k]; h++) {
+            th[nl] = (float)hf_harm[h] * B->omega[k] * ((float)step * 1e-9f);
+            ci[nl] = B->off[k] + 2 * h;
+            nl++;
+        }
+    M[TRI(0, 0)] = (float)m;
+    for (int a = 0; a < nl; a++) {
+        float gr, gi;
+        geom_sum(th[a], m, &gr, &gi);
+        M[TRI(ci[a], 0)] = gr;
+        M[TRI(ci[a] + 1, 0)] = gi;
+        for (int b = 0; b <= a; b++) {
+            float pr, pi, dr, di;  /* G(th_a + th_b), G(th_a - th_b) */
+            geom_sum(th[a] + th[b], m, &pr, &pi);
+            if (a == b) {
+                dr = (float)m;
+                di = 0.0f;
+            } else {
+                geom_sum(th[a] - th[b], m, &dr, &di);
+            }
+            const int ca = ci[a], sa = ci[a] + 1, cb = ci[b], sb = ci[b] + 1;
+            /* rows ca, sa >= columns cb, sb (lines ordered as the basis) */
+            M[TRI(ca, cb)] = 0.5f * (dr + pr);  /* cos a cos b */
+            M[TRI(sa, sb)] = 0.5f * (dr - pr);  /* sin a sin b */
+            M[TRI(sa, cb)] = 0.5f * (pi + di);  /* sin a cos b */
+            if (a != b)
+                M[TRI(ca, sb)] = 0.5f * (pi - di);  /* cos a sin b */
+        }
+    }
+}
+
 /* The fit's window-basis constants for B over m samples every step_ns (the
- * cached path): the normal matrix summed over the window's basis (phasors
- * advanced by rotation, as fit_pair_shared), factored; each basis entry's block
- * of the inverse; per harmonic line the Goertzel constants. */
+ * cached path): the normal matrix in closed form (gram_closed_multi), factored;
+ * its inverse and each basis entry's block of it; per harmonic line the
+ * Goertzel constants. */
 static void fit_build(const basis_t *B, uint16_t m, uint32_t step, orvs_mb_fit_t *g)
 {
     const int np = B->np;
@@ -476,35 +539,13 @@ static void fit_build(const basis_t *B, uint16_t m, uint32_t step, orvs_mb_fit_t
         g->off[k] = (uint8_t)B->off[k];
         g->omega[k] = B->omega[k];
     }
-    float *M = g->L;
-    float zr[MB_NB_MAX], zi[MB_NB_MAX], wr[MB_NB_MAX], wi[MB_NB_MAX];
-    for (int k = 0; k < B->nb; k++) {
-        zr[k] = 1.0f;
-        zi[k] = 0.0f;
-        fm_sincosf(B->omega[k] * ((float)step * 1e-9f), &wi[k], &wr[k]);
-    }
-    for (uint16_t j = 0; j < m; j++) {
-        float b[MB_NP_MAX];
-        basis_from(B, zr, zi, b);
-        for (int k = 0; k < B->nb; k++) {
-            const float nr = zr[k] * wr[k] - zi[k] * wi[k], ni = zr[k] * wi[k] + zi[k] * wr[k];
-            const float gn = 1.5f - 0.5f * (nr * nr + ni * ni);  /* keep |z| = 1 */
-            zr[k] = nr * gn;
-            zi[k] = ni * gn;
-        }
-        for (int a = 0; a < np; a++) {
-            float *row = &M[TRI(a, 0)];
-            for (int c = 0; c <= a; c++)
-                row[c] += b[a] * b[c];
-        }
-    }
+    gram_closed_multi(B, m, step, g->L);
     g->rebuilds++;
-    if ((int)m < 2 * np || !chol(np, M))
+    if ((int)m < 2 * np || !chol(np, g->L))
         return;
     /* the whole inverse, column by column (the solve is then one pass over it),
      * and each basis entry's diagonal block of it */
-    for (int j = 0; j < np; j++)
-        inverse_full_column(np, g->L, j, g->Minv, ORVS_MB_NP);
+    inverse_full(np, g->L, g->Minv, ORVS_MB_NP);
     for (int k = 0; k < B->nb; k++) {
         const int nd = 2 * B->nh[k];
         /* the pair's covariance block M_a^-1 + M_b^-1 = 2 M^-1, left in the window
@@ -562,16 +603,18 @@ static void line_close(const orvs_mb_fit_t *g, int k, int h, float u, float d, f
 }
 
 /* sum_j y_j {cos, sin}(h w step j) over the window for every line of g and both
- * channels (ya, yb), by Goertzel's recurrence in Reinsch's form (one multiply,
- * three adds per sample, line and channel; the two channels share a pass), into
- * the window-basis right-hand sides ra, rb ([0] the sum). */
-static void fit_rhs2(const orvs_mb_fit_t *g, const float *ya, const float *yb, uint16_t m,
-                     float ra[MB_NP_MAX], float rb[MB_NP_MAX])
+ * channels (yy: their samples interleaved, a0 b0 a1 b1 ...), by Goertzel's
+ * recurrence in Reinsch's form (one multiply, three adds per sample, line and
+ * channel; the two channels share a pass and each pair of samples is one
+ * load), into the window-basis right-hand sides ra, rb ([0] the sum). Plain
+ * multiply and add, not fused: on the M4 VFMA takes 3 cycles, VMUL + VADD 2. */
+static void fit_rhs2(const orvs_mb_fit_t *g, const float *yy, uint16_t m, float ra[MB_NP_MAX],
+                     float rb[MB_NP_MAX])
 {
     float sa = 0.0f, sb = 0.0f;
     for (uint16_t j = 0; j < m; j++) {
-        sa += ya[j];
-        sb += yb[j];
+        sa += yy[2 * j];
+        sb += yy[2 * j + 1];
     }
     ra[0] = sa;
     rb[0] = sb;
@@ -579,20 +622,41 @@ static void fit_rhs2(const orvs_mb_fit_t *g, const float *ya, const float *yb, u
         for (int h = 0; h < g->nh[k]; h++) {
             const float lam = g->g_lam[k][h];
             float ua = 0.0f, da = 0.0f, ub = 0.0f, db = 0.0f;
-            /* fused multiply-adds (one instruction on the M4's FPU, IEEE-exact
-             * everywhere, so the host computes the same bits) */
+            const float *y = yy;
+            const uint16_t m2 = (uint16_t)(m & ~1u);  /* two samples per pass (loop overhead) */
+            uint16_t j = 0;
             if (g->g_form[k][h] == 1u) {
-                for (uint16_t j = 0; j < m; j++) {
-                    da = fmaf(lam, ua, da + ya[j]);
+                for (; j < m2; j += 2u, y += 4) {
+                    da = lam * ua + da + y[0];
                     ua = da + ua;
-                    db = fmaf(lam, ub, db + yb[j]);
+                    db = lam * ub + db + y[1];
+                    ub = db + ub;
+                    da = lam * ua + da + y[2];
+                    ua = da + ua;
+                    db = lam * ub + db + y[3];
+                    ub = db + ub;
+                }
+                for (; j < m; j++, y += 2) {
+                    da = lam * ua + da + y[0];
+                    ua = da + ua;
+                    db = lam * ub + db + y[1];
                     ub = db + ub;
                 }
             } else {
-                for (uint16_t j = 0; j < m; j++) {
-                    da = fmaf(lam, ua, ya[j] - da);
+                for (; j < m2; j += 2u, y += 4) {
+                    da = lam * ua - da + y[0];
                     ua = da - ua;
-                    db = fmaf(lam, ub, yb[j] - db);
+                    db = lam * ub - db + y[1];
+                    ub = db - ub;
+                    da = lam * ua - da + y[2];
+                    ua = da - ua;
+                    db = lam * ub - db + y[3];
+                    ub = db - ub;
+                }
+                for (; j < m; j++, y += 2) {
+                    da = lam * ua - da + y[0];
+                    ua = da - ua;
+                    db = lam * ub - db + y[1];
                     ub = db - ub;
                 }
             }
@@ -611,21 +675,38 @@ static void fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const bas
     const int np = B->np;
     const uint16_t m = p->c[0].m;
     const uint32_t step = p->c[0].step_ns;
-    float y[2][ORVS_MB_WIN_MAX];
+    float y[2 * ORVS_MB_WIN_MAX];  /* the two channels' samples interleaved */
     for (int c = 0; c < 2; c++) {
         const hf_chan_t *q = &p->c[c];
         const orvs_sample_t *s = &f->s[q->first_idx + (uint32_t)q->skip * q->idx_stride];
         for (uint16_t j = 0; j < m; j++)
-            y[c][j] = (float)s[(uint32_t)j * q->idx_stride].value - q->mean;
+            y[2 * j + (uint16_t)c] = (float)s[(uint32_t)j * q->idx_stride].value - q->mean;
     }
     float r[2][MB_NP_MAX], x[2][MB_NP_MAX];
-    fit_rhs2(g, y[0], y[1], m, r[0], r[1]);
-    for (int i = 0; i < np; i++) {
+    fit_rhs2(g, y, m, r[0], r[1]);
+    /* two rows per pass: each r element loaded once for four products */
+    int i = 0;
+    for (; i + 1 < np; i += 2) {
+        const float *row = &g->Minv[i * ORVS_MB_NP], *row2 = row + ORVS_MB_NP;
+        float xa = 0.0f, xb = 0.0f, xa2 = 0.0f, xb2 = 0.0f;
+        for (int j = 0; j < np; j++) {
+            const float ra = r[0][j], rb = r[1][j];
+            xa += row[j] * ra;
+            xb += row[j] * rb;
+            xa2 += row2[j] * ra;
+            xb2 += row2[j] * rb;
+        }
+        x[0][i] = xa;
+        x[1][i] = xb;
+        x[0][i + 1] = xa2;
+        x[1][i + 1] = xb2;
+    }
+    for (; i < np; i++) {
         const float *row = &g->Minv[i * ORVS_MB_NP];
         float xa = 0.0f, xb = 0.0f;
         for (int j = 0; j < np; j++) {
-            xa = fmaf(row[j], r[0][j], xa);
-            xb = fmaf(row[j], r[1][j], xb);
+            xa += row[j] * r[0][j];
+            xb += row[j] * r[1][j];
         }
         x[0][i] = xa;
         x[1][i] = xb;

@@ -54,7 +54,7 @@ typedef struct {
     uint16_t m;
     uint32_t step_ns;
     float omega[ORVS_MB_BASES];                  /* rad/s of each basis entry */
-    float L[ORVS_MB_TRI];                        /* Cholesky factor, packed lower */
+    float L[ORVS_MB_TRI];                        /* the Cholesky factor, then its inverse */
     float Minv[ORVS_MB_NP * ORVS_MB_NP];         /* its inverse, full (row-major) */
     float W[ORVS_MB_BASES][2 * ORVS_MB_NH][2 * ORVS_MB_NH]; /* 2 M^-1 blocks: the pair sum's covariance */
     float g_lam[ORVS_MB_BASES][ORVS_MB_NH];      /* Goertzel (Reinsch) per line */

@@ -241,6 +241,7 @@ def write_html(
                     p.t0,
                     p.duration_s,
                     p.n,
+                    pass_beacons(a, p.index),
                     p.min_range_m,
                     p.sensor_sigma_deg[0],
                     p.link_budget_sigma_deg,
@@ -262,7 +263,7 @@ def write_html(
             + "</tr>"
         )
     head = (
-        "pass,t0 [s],duration [s],n,min range [m],sensor 1σ [deg],link-budget 1σ [deg],GPS band x [deg],GPS band y [deg],"
+        "pass,t0 [s],duration [s],n,beacons,min range [m],sensor 1σ [deg],link-budget 1σ [deg],GPS band x [deg],GPS band y [deg],"
         "mean dx,RMS dx,max |dx|,mean dy,RMS dy,max |dy|,outside dotted x,outside dotted y,"
         "bound raw [deg],bound thesis [deg],bound estimated [deg]"
     ).split(",")
@@ -366,6 +367,14 @@ def per_beacon_lines(a: Analysis) -> list[str]:
         f"in {c['passes']} of {len(a.passes)} passes"
         for i, c in sorted(a.per_beacon.items())
     ]
+
+
+def pass_beacons(a: Analysis, index: int) -> str:
+    """The surveyed ids of the beacons pass ``index`` saw, e.g. "1 2 3 4"."""
+    b = a.samples.beacon_id
+    if b is None:
+        return ""
+    return " ".join(map(str, np.unique(b[a.samples.pass_id == index]).tolist()))
 
 
 def axis_verdicts(v: dict[str, Any]) -> list[tuple[str, str]]:

@@ -68,6 +68,7 @@ def test_report_renders_in_chromium(tmp_path, layout):
     assert heading == int(several)  # the heading plot only where passes saw several beacons
     html = page.read_text()
     assert ("beacon 4:" in html) == several  # a line per beacon in view
+    assert ("<td>1 2 3 4</td>" in html) == several  # each pass's beacons in its table row
     shot = tmp_path / "report.png"
     subprocess.run([*args, f"--screenshot={shot}", page.as_uri()], capture_output=True,
                    timeout=120)  # fmt: skip

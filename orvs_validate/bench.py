@@ -294,5 +294,7 @@ def run_bench(
     res["bound_coverage"] = mres["bound_coverage"]
     res["bound_excess_rtk_deg"] = mres["bound_excess_rtk_deg"]
     res["bound_excess_median_by_grade_deg"] = mres["bound_excess_median_by_grade_deg"]
+    # its several-beacon cases: coverage, separable counts and excess per layout/grade
+    res["bound_several_beacons"] = mres["several_beacons"]
     res["bound_cases"] = mres["cases"]
     return res

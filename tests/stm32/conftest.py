@@ -255,11 +255,54 @@ def make_table(path: Path, table_id: int = 0x5EED) -> bytes:
     return path.read_bytes()
 
 
+def make_windows_beacons(path: Path, n_frames: int) -> None:
+    """Write an .orvw of n_frames with two beacons at the app's default beacon
+    table (entries 1, 2: the board's pair plan at the core plan's conversion
+    period, orvs_app_beacon_defaults), acquired by the core's plan for that table
+    (Core.acquire_beacons: the frame sized by the lowest beacon), each beacon its
+    own direction and phase (harmonics 1, 3, 5 of its square wave), deterministic
+    noise; plan 1 in the header."""
+    import numpy as np
+
+    from orvs import config, dsp
+    from orvs.windows import Frame, write_windows
+
+    cfg = dsp.CoreConfig.default()
+    period_ns = round(1e9 / cfg.adc_rate_sps)
+    freqs = config.beacon_plan_hz("pair", config.channel_rate_hz(period_ns))
+    table = dsp.BeaconTable((1, 2), tuple(freqs), config.beacon_plan("pair")[1])
+    core = dsp.Core(cfg.replace(beacons=table))
+    rng = np.random.default_rng(5)
+    # per beacon: pair-sum amplitude [counts] and its (xm, ym)
+    beacons = ((8e3, -0.3, 0.2, 0.4), (6e3, 0.35, -0.15, 1.9))
+
+    def sample(ch: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
+        v = np.full(ch.shape[0], 30000.0)
+        for (a, xm, ym, ph), f in zip(beacons, freqs, strict=True):
+            a3 = np.array([0, a * (1 + xm), a * (1 - xm), a * (1 + ym), a * (1 - ym)]) / 2
+            amp = np.concatenate([a3, a3[1:] / cfg.stage_gain_ratio])[ch.astype(int)]
+            # the square wave's harmonics 1, 3, 5 (those the fit models; the front
+            # end's low-pass leaves little above): no aliased comb in the noise
+            x = 2 * np.pi * f * (t_ns * 1e-9) + ph
+            v += amp * (4 / np.pi) * (np.sin(x) + np.sin(3 * x) / 3 + np.sin(5 * x) / 5)
+        v += rng.normal(0.0, 20.0, ch.shape[0])
+        return np.clip(np.rint(v), 0, 65535).astype(np.uint16)
+
+    frames = []
+    t = 1_000_000_000
+    for _ in range(n_frames):
+        f, _m = core.acquire_beacons(sample, t)
+        t = core.frame_end_ns + 7_000_000
+        frames.append(Frame.from_core(f))
+    write_windows(path, frames, plan=1)
+
+
 QEMU_FRAMES = 24
 QEMU_SATURATED = (5, 6, 13)
 QEMU_TABLE_ID = 0x5EED
 QEMU_THESIS_FRAMES = 12  # replay set 1: the thesis plan (X3 [X2] Y3 [Y2] per frame)
 QEMU_THESIS_SATURATED = (3, 8)
+QEMU_BEACON_FRAMES = 40  # replay set 2: two beacons (the default table, "bcn=2")
 
 
 def _write_if_changed(path: Path, data: bytes) -> None:
@@ -284,18 +327,22 @@ def arm_images(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str
     thesis = bdir / "replay_thesis.orvw"
     make_windows(tmp / "replay.orvw", QEMU_FRAMES, saturate=QEMU_SATURATED)
     make_windows(tmp / "replay_thesis.orvw", QEMU_THESIS_FRAMES, QEMU_THESIS_SATURATED, plan=0)
+    beacons = bdir / "replay_beacons.orvw"
+    make_windows_beacons(tmp / "replay_beacons.orvw", QEMU_BEACON_FRAMES)
     make_table(tmp / "table.orvc", QEMU_TABLE_ID)
     toolchain = repo / "orvs_fw" / "ports" / "stm32f4" / "toolchain-arm-none-eabi.cmake"
     cfg = [
         "cmake", "-S", str(repo / "orvs_fw"), "-B", str(bdir / "build"), "-G", "Ninja",
         "-DCMAKE_BUILD_TYPE=MinSizeRel", f"-DCMAKE_TOOLCHAIN_FILE={toolchain}",
-        f"-DPython3_EXECUTABLE={sys.executable}", f"-DORVS_QEMU_WINDOWS={windows};{thesis}",
+        f"-DPython3_EXECUTABLE={sys.executable}",
+        f"-DORVS_QEMU_WINDOWS={windows};{thesis};{beacons}",
         f"-DORVS_QEMU_TABLE={table}",
     ]  # fmt: skip
     with open(bdir / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         _write_if_changed(windows, (tmp / "replay.orvw").read_bytes())
         _write_if_changed(thesis, (tmp / "replay_thesis.orvw").read_bytes())
+        _write_if_changed(beacons, (tmp / "replay_beacons.orvw").read_bytes())
         _write_if_changed(table, (tmp / "table.orvc").read_bytes())
         for cmd in (cfg, ["cmake", "--build", str(bdir / "build")]):
             r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
@@ -304,6 +351,7 @@ def arm_images(repo: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str
     return {
         "windows": windows,
         "windows_thesis": thesis,
+        "windows_beacons": beacons,
         "table": table,
         "elf": port / "orvs_fw.elf",
         "qemu_elf": port / "orvs_fw_qemu.elf",

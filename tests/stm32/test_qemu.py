@@ -241,6 +241,40 @@ def test_qemu_thesis_plan_multi_segment_frames_equal_host_port(
     assert 2 in {m["stage_x"] for m in q}
 
 
+def test_qemu_beacon_table_equals_host_port(
+    arm_images: dict[str, Path], tmp_path: Path, stm32: ModuleType
+) -> None:
+    """Replay set 2 (two beacons) with the default beacon table of two entries and
+    a 10 m baseline ("bcn=2 base=1000", as PARAM_SETs before the first frame; the
+    host port with the same --param): one ORVS_MEASUREMENT per beacon with its id,
+    and the LANDING_TARGET of the pair (the midpoint, formed with sqrtf and the
+    core's mapping; the distance from orvs_los_pair_distance), field for field
+    the host port's (issue 14)."""
+    out = tmp_path / "beacons.bin"
+    r = run_qemu(arm_images["qemu_elf"], out, "windows=2 bcn=2 base=1000")
+    assert r.returncode == 0, r.stderr
+    host_out = tmp_path / "beacons_host.bin"
+    h = subprocess.run(
+        [str(resources.host_binary()), "--windows", str(arm_images["windows_beacons"]),
+         "--out", str(host_out), "--quiet", "--param", "ORVS_BCN_BASE_M=10",
+         "--param", "ORVS_BCN_N=2",
+         "--table-file", str(shutil.copy(arm_images["table"], tmp_path / "t.orvc"))],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert h.returncode == 0, h.stderr
+    qmsgs, hmsgs = protocol.parse(out.read_bytes()), protocol.parse(host_out.read_bytes())
+    q, hm = fields(qmsgs, protocol.MEASUREMENT), fields(hmsgs, protocol.MEASUREMENT)
+    assert len(hm) == 2 * stm32.QEMU_BEACON_FRAMES and len(q) == len(hm)
+    assert [m["beacon_id"] for m in hm[:4]] == [1, 2, 1, 2]
+    for mq, mh in zip(q, hm, strict=True):
+        assert mq["status"] & status.bit("OVERRUN") == 0, "replay found the plan's segments differ"
+        mq["status"] &= ~status.bit("CLOCK_FALLBACK")
+        assert_same_measurement(mq, mh)
+    lq, lh = fields(qmsgs, protocol.LANDING_TARGET), fields(hmsgs, protocol.LANDING_TARGET)
+    assert len(lh) >= stm32.QEMU_BEACON_FRAMES // 2 and lq == lh
+    assert all(t["distance"] > 0.0 for t in lh)  # the pair's, with the baseline
+
+
 class QemuLink:
     """The QEMU twin's USART2 on a pair of FIFOs (-chardev pipe): a reader thread
     collects its output; write() sends MAVLink into the emulated USART RX."""

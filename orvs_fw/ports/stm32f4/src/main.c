@@ -155,6 +155,13 @@ int main(void)
         fault_after = orvs_semihost_arg(cmdline, "fault", 0u);
         set = orvs_semihost_arg(cmdline, "windows", 0u);
         linger_ms = orvs_semihost_arg(cmdline, "linger", 0u);
+        /* "bcn=N base=CM": a beacon table of the first N default entries and its
+         * baseline [cm], as a ground station's PARAM_SETs before the first frame */
+        uint32_t bcn = orvs_semihost_arg(cmdline, "bcn", 0u);
+        (void)orvs_app_param_set(&p->app, "ORVS_BCN_BASE_M",
+                                 (float)orvs_semihost_arg(cmdline, "base", 0u) * 0.01f);
+        if (bcn != 0u)
+            (void)orvs_app_param_set(&p->app, "ORVS_BCN_N", (float)bcn);
     }
     /* The window file's plan applies before the first frame, as in the host port. */
     int plan = orvs_replay_select(set);

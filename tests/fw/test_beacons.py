@@ -7,9 +7,10 @@ the virtual sensor's signal source) with two beacons at the sampling-locked pair
 plan (fs_ch / 24, fs_ch / 12: orvs_fw/core/README.md "Several beacons"), seen from
 40 m above a 10 m pair, 1 m along and 2 m across its bisector. The sensor runs
 with a calibration table of the model's own PSD
-(``link_budget.timedomain.model_caltable``): the table's job, so that the angles, and with them the distance, are
-the sensor's and not the nominal lens model's (uncalibrated, the pair reads 2.4 %
-long: tests/fw_core/test_pair_distance.py).
+(``link_budget.timedomain.model_caltable``): the table's job, so that the angles,
+and with them the distance, are the sensor's and not the nominal lens model's
+(uncalibrated, the pair reads long: tests/fw_core/test_pair_distance.py says
+2.4 %, the teeth test below holds > 1.5 %).
 
 LANDING_TARGET is decoded with STOCK pymavlink ``common`` (what an autopilot's
 MAVLink library sees); ORVS_MEASUREMENT with our generated dialect. How the

@@ -42,6 +42,7 @@ __all__ = [
     "caltable_check",
     "caltable_lookup",
     "crc32",
+    "frame_window_s",
     "landing_target",
     "lockin",
     "lockin_multi",
@@ -629,6 +630,15 @@ def nominal_angle(cfg: CoreConfig, ratio: float) -> float:
     """orvs_nominal_angle: atan(ratio * L/2 / f) [rad]."""
     _, lib = _core()
     return float(lib.orvs_nominal_angle(cfg._to_c(), float(ratio)))
+
+
+def frame_window_s(cfg: CoreConfig) -> float:
+    """orvs_config_window_s: the simultaneous plan's frame duration [s]
+    (sim_periods periods of beacon_hz at -freq_tol, or with a beacon table an
+    even number of the lowest's periods filling at least ORVS_MB_WIN_MIN samples
+    per channel)."""
+    _, lib = _core()
+    return float(lib.orvs_config_window_s(cfg._to_c()))
 
 
 def nominal_frame_ns(cfg: CoreConfig) -> int:

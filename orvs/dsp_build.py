@@ -210,6 +210,7 @@ typedef struct {
 void orvs_config_default(orvs_config_t *cfg);
 int orvs_config_check(const orvs_config_t *cfg);
 float orvs_config_window_hz(const orvs_config_t *cfg);
+float orvs_config_window_s(const orvs_config_t *cfg);
 const char *orvs_config_field_name(int code);
 
 void orvs_plan_init(orvs_plan_state_t *ps);

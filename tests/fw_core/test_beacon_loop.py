@@ -53,7 +53,15 @@ def run(dsp: Any, cfg: Any, frames: list) -> list:
 
 
 def frames_of(fe: Any, sp: list, freqs: list[float], n: int, **kw: Any) -> list:
-    fr, _ = mb.synth_windows(fe, sp, n_frames=n, core_beacon_hz=min(freqs), **kw)
+    """n frames of the scene sp on the several-beacon frame of a table at freqs
+    (orvs_config_window_s: 96 samples per channel for the locked plans), made by
+    the model's one-beacon acquisition at the beacon_hz that gives that frame."""
+    from orvs import dsp
+
+    d = dsp.CoreConfig.default()
+    win = dsp.frame_window_s(table_config(dsp, freqs))
+    hz = d.sim_periods / (win * (1.0 - d.freq_tol))
+    fr, _ = mb.synth_windows(fe, sp, n_frames=n, core_beacon_hz=hz, **kw)
     return fr
 
 

@@ -48,12 +48,31 @@ float orvs_config_window_hz(const orvs_config_t *cfg)
     return f;
 }
 
+float orvs_config_window_s(const orvs_config_t *cfg)
+{
+    if (cfg->beacons.n == 0u || cfg->beacons.n > ORVS_MB_MAX)
+        return cfg->sim_periods / (cfg->beacon_hz * (1.0f - cfg->freq_tol));
+    /* several beacons: an even number of the lowest's periods, at least
+     * sim_periods, and enough for ORVS_MB_WIN_MIN samples per channel; the
+     * margin the table's tolerance (the frequencies are known), so the window
+     * is exactly those periods */
+    const float fmin = orvs_config_window_hz(cfg);
+    const float per_samples = cfg->adc_rate_sps / 4.0f / fmin;
+    int n = (int)cfg->sim_periods;
+    if (n < 2)
+        n = 2;
+    n += n % 2;
+    while ((float)n * per_samples < (float)ORVS_MB_WIN_MIN - 0.5f && n < 64)
+        n += 2;
+    return (float)n / (fmin * (1.0f - cfg->beacons.tol));
+}
+
 /* NaN fails every comparison, so "!(lo <= x && x <= hi)" also refuses NaN. */
 static int in_range(float x, float lo, float hi) { return isfinite(x) && x >= lo && x <= hi; }
 
-/* The beacon table (config.h): only when beacons.n > 0. The lowest frequency's
- * frame (sim_periods of its periods at -freq_tol, as the plan sizes it) must fit
- * a frame, and every beacon stay below 0.4 x the simultaneous plan's per-channel
+/* The beacon table (config.h): only when beacons.n > 0. The several-beacon
+ * frame (orvs_config_window_s) must fit a frame and its window the joint fit's
+ * buffer, and every beacon stay below 0.4 x the simultaneous plan's per-channel
  * rate (its fundamental must be fitted; multifit.c drops a beacon above). */
 static int check_beacons(const orvs_config_t *cfg)
 {
@@ -83,12 +102,13 @@ static int check_beacons(const orvs_config_t *cfg)
         if (fmin == 0.0f || fi < fmin)
             fmin = fi;
     }
-    if (cfg->sim_periods / (fmin * (1.0f - cfg->freq_tol)) * cfg->adc_rate_sps + 4.0f >
-            (float)ORVS_MAX_SAMPLES ||
-        floorf(cfg->sim_periods) / fmin * fs_ch > (float)ORVS_MB_WIN_MAX)
-        return ORVS_CFG_E_BEACONS_FREQ;  /* the joint fit's window must fit its buffer */
     if (!in_range(t->tol, 1e-6f, 0.01f))
         return ORVS_CFG_E_BEACONS_TOL;
+    const float win = orvs_config_window_s(cfg);
+    if (win * cfg->adc_rate_sps + 4.0f > (float)ORVS_MAX_SAMPLES ||
+        win * (1.0f - t->tol) * fs_ch > (float)ORVS_MB_WIN_MAX + 0.5f)
+        return ORVS_CFG_E_BEACONS_FREQ;  /* the joint fit's window must fit its buffer */
+
     return ORVS_CFG_OK;
 }
 

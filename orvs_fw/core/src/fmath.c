@@ -4,6 +4,7 @@
 #include "fmath.h"
 
 #include <math.h>
+#include <stdint.h>
 
 #define PIO2_1 1.5703125f            /* pi/2 in three parts (Cody-Waite) */
 #define PIO2_2 4.837512969970703e-4f
@@ -23,16 +24,28 @@ static float cos_poly(float r)
            z * z * ((2.443315711809948e-5f * z - 1.388731625493765e-3f) * z + 4.166664568298827e-2f);
 }
 
+/* floorf for the range reductions, without the libm call (the M4's FPv4 has no
+ * rounding instruction): below 2^23 a truncating conversion and one compare
+ * give floorf's value exactly (callers never pass -0: their arguments are
+ * t + 0.5 or k / 4 of such a k); larger, NaN or infinite values go to floorf. */
+static inline float fm_floor(float v)
+{
+    if (!(fabsf(v) < 8388608.0f))
+        return floorf(v);
+    const float t = (float)(int32_t)v;
+    return t > v ? t - 1.0f : t;
+}
+
 void fm_sincosf(float x, float *s, float *c)
 {
     if (!isfinite(x)) {
         *s = *c = x - x;  /* NaN */
         return;
     }
-    float k = floorf(x * TWO_OVER_PI + 0.5f);
+    float k = fm_floor(x * TWO_OVER_PI + 0.5f);
     float r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
     float sr = sin_poly(r), cr = cos_poly(r);
-    int q = (int)(k - 4.0f * floorf(k * 0.25f));  /* k mod 4, exact for |k| < 2^24 */
+    int q = (int)(k - 4.0f * fm_floor(k * 0.25f));  /* k mod 4, exact for |k| < 2^24 */
     switch (q) {
     case 0: *s = sr; *c = cr; break;
     case 1: *s = cr; *c = -sr; break;
@@ -107,7 +120,7 @@ float fm_expf(float x)
     if (x < -87.0f)
         return 0.0f;
     /* e^x = 2^k e^r, r = x - k ln 2 in [-ln2/2, ln2/2] (Cody-Waite), Taylor to r^7 */
-    float k = floorf(x * 1.4426950408889634f + 0.5f);
+    float k = fm_floor(x * 1.4426950408889634f + 0.5f);
     float r = (x - k * 0.693359375f) + k * 2.12194440e-4f;
     float p = 1.0f + r * (1.0f + r * (0.5f + r * (1.6666666e-1f + r * (4.1666668e-2f +
               r * (8.3333338e-3f + r * (1.3888889e-3f + r * 1.9841270e-4f))))));

@@ -21,12 +21,15 @@
 #define NOISE_ALPHA 0.03125f  /* as measure.c: running mean, then exponential over ~63 frames */
 #define TWO_PI_F 6.28318531f
 
-/* Guard comb (README "Identity"): a window whose largest guard line exceeds
- * GUARD_LIMIT x its smoothed level is refused on that axis (false alarm e^-16
- * per line). The level is learnt over the first GUARD_WARM frames after a reset
- * (power-up, table or stage change), during which the axis is refused: nothing
- * yet tells a switching window from a steady one. */
-#define GUARD_LIMIT 16.0f
+/* Identity (README "Identity"): the joint fit's switch test (multi.h,
+ * orvs_demod_lockin_multi_fit: each beacon's whole window against twice its
+ * first half). A window whose statistic exceeds GUARD_LIMIT x its smoothed
+ * level is refused on that axis for every beacon (in a steady window the
+ * statistic is the largest of the beacons' chi2(4)/4: 16 x its mean is never
+ * reached by noise, e^-30). The level is learnt over the first GUARD_WARM
+ * frames after a reset (power-up, table or stage change), during which the
+ * axis is refused: nothing yet tells a switching window from a steady one. */
+#define GUARD_LIMIT 8.0f
 #define GUARD_WARM 8u
 
 /* Frequency tracking. The table's tolerance (crystal beacons, 1e-4) is far
@@ -66,12 +69,12 @@ static int same_table(const orvs_beacon_table_t *a, const orvs_beacon_table_t *b
     return 1;
 }
 
-/* Guard of one axis: 1 when this window is refused. Updates the smoothed level
- * with windows that are not. */
+/* Switch test of one axis: 1 when this window is refused. Updates the smoothed
+ * level with windows that are not. */
 static int guard_refuses(orvs_beacons_state_t *mb, int axis, uint8_t stage, float g)
 {
     if (!(g > 0.0f) || !isfinite(g))
-        return 0;  /* no guard comb fitted (odd number of periods): nothing to test */
+        return 0;  /* no test (odd number of periods: refused by orvs_config_check) */
     if (mb->guard_stage[axis] != stage || !(mb->guard_var[axis] > 0.0f) ||
         !isfinite(mb->guard_var[axis])) {
         mb->guard_var[axis] = g;
@@ -110,8 +113,12 @@ static void track(const orvs_config_t *cfg, int b, orvs_beacon_state_t *bs, cons
         return;
     }
     /* the residual phase against the estimate, wrapped to (-pi, pi] */
-    float r = e->phase_rad - bs->pll_phase - TWO_PI_F * fmodf(bs->freq_hz * dt, 1.0f);
-    r -= TWO_PI_F * roundf(r / TWO_PI_F);
+    /* cycles predicted, less their whole number (dt <= 0.2 s: < 2000 cycles, an
+     * int conversion, not libm's fmodf / roundf) */
+    const float cyc = bs->freq_hz * dt;
+    float r = e->phase_rad - bs->pll_phase - TWO_PI_F * (cyc - (float)(int32_t)cyc);
+    const float nr = r / TWO_PI_F;
+    r -= TWO_PI_F * (float)(int32_t)(nr >= 0.0f ? nr + 0.5f : nr - 0.5f);
     const float fm = bs->freq_hz + r / (TWO_PI_F * dt);
     if (!isfinite(fm) || fabsf(fm - nom) > 2.0f * tol * nom) {
         bs->pll_valid = 0u;  /* not this beacon's clock (a phase jump): a new anchor next */

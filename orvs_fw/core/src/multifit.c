@@ -25,6 +25,7 @@ _Static_assert(ORVS_MB_NH == HF_NH_MAX && ORVS_MB_NP == MB_NP_MAX && ORVS_MB_BAS
 
 typedef struct {
     int nb, np;
+    int halves;  /* the window holds an even number of the lowest beacon's periods */
     int nh[MB_NB_MAX];
     int off[MB_NB_MAX];  /* first coefficient of the beacon in the joint vector */
     float omega[MB_NB_MAX];
@@ -570,6 +571,12 @@ static void fit_build(const basis_t *B, uint16_t m, uint32_t step, orvs_mb_fit_t
             g->g_er[k][h] = ce;
             g->g_ei[k][h] = se;
             g->g_form[k][h] = cp > 0.0f ? 1u : 2u;
+            if (h == 0) {  /* e^{i ph (m/2 - 1)}: the first half's closing (switch_stat) */
+                float sq, cq;
+                fm_sincosf(ph * (float)(m / 2u - 1u), &sq, &cq);
+                g->g_hr[k] = cq;
+                g->g_hi[k] = sq;
+            }
             g->g_lam[k][h] = cp > 0.0f ? -4.0f * sh * sh : 4.0f * ch * ch;
         }
     }
@@ -589,6 +596,20 @@ static int fit_matches(const basis_t *B, uint16_t m, uint32_t step, const orvs_m
 
 /* One line's Goertzel sums closed: A = u_{m-1} - e^{i ph} u_{m-2} (its real part
  * without the cancellation of u - cos ph u2), the sum = e^{i ph (m-1)} A. */
+/* The fundamental's Goertzel state after n samples closed with er + i ei =
+ * e^{i ph (n-1)}: out = {Re, Im} of its sum over those n samples. */
+static void line_close_at(const orvs_mb_fit_t *g, int k, float u, float d, float er, float ei,
+                          float out[2])
+{
+    const float lam = g->g_lam[k][0];
+    const int f1 = g->g_form[k][0] == 1u;
+    const float u2 = f1 ? u - d : d - u;
+    const float Ar = f1 ? -0.5f * lam * u + g->g_c[k][0] * d : 0.5f * lam * u - g->g_c[k][0] * d;
+    const float Ai = -g->g_s[k][0] * u2;
+    out[0] = er * Ar - ei * Ai;
+    out[1] = er * Ai + ei * Ar;
+}
+
 static void line_close(const orvs_mb_fit_t *g, int k, int h, float u, float d, float r[])
 {
     const float lam = g->g_lam[k][h];
@@ -602,14 +623,66 @@ static void line_close(const orvs_mb_fit_t *g, int k, int h, float u, float d, f
     r[i + 1] = er * Ai + ei * Ar;
 }
 
+/* Goertzel's recurrence in Reinsch's form over the samples j0 .. j1-1 of both
+ * channels (yy interleaved a0 b0 a1 b1 ...), state (u, d) per channel carried
+ * in and out; two samples per pass (loop overhead). Plain multiply and add, not
+ * fused: on the M4 VFMA takes 3 cycles, VMUL + VADD 2. */
+static inline void goertzel_span(float lam, int form1, const float *yy, uint16_t j0, uint16_t j1,
+                                 float st[4])
+{
+    float ua = st[0], da = st[1], ub = st[2], db = st[3];
+    const float *y = yy + 2u * j0;
+    uint16_t j = j0;
+    const uint16_t j2 = (uint16_t)(j0 + ((uint16_t)(j1 - j0) & ~1u));
+    if (form1) {
+        for (; j < j2; j += 2u, y += 4) {
+            da = lam * ua + da + y[0];
+            ua = da + ua;
+            db = lam * ub + db + y[1];
+            ub = db + ub;
+            da = lam * ua + da + y[2];
+            ua = da + ua;
+            db = lam * ub + db + y[3];
+            ub = db + ub;
+        }
+        for (; j < j1; j++, y += 2) {
+            da = lam * ua + da + y[0];
+            ua = da + ua;
+            db = lam * ub + db + y[1];
+            ub = db + ub;
+        }
+    } else {
+        for (; j < j2; j += 2u, y += 4) {
+            da = lam * ua - da + y[0];
+            ua = da - ua;
+            db = lam * ub - db + y[1];
+            ub = db - ub;
+            da = lam * ua - da + y[2];
+            ua = da - ua;
+            db = lam * ub - db + y[3];
+            ub = db - ub;
+        }
+        for (; j < j1; j++, y += 2) {
+            da = lam * ua - da + y[0];
+            ua = da - ua;
+            db = lam * ub - db + y[1];
+            ub = db - ub;
+        }
+    }
+    st[0] = ua;
+    st[1] = da;
+    st[2] = ub;
+    st[3] = db;
+}
+
 /* sum_j y_j {cos, sin}(h w step j) over the window for every line of g and both
- * channels (yy: their samples interleaved, a0 b0 a1 b1 ...), by Goertzel's
- * recurrence in Reinsch's form (one multiply, three adds per sample, line and
- * channel; the two channels share a pass and each pair of samples is one
- * load), into the window-basis right-hand sides ra, rb ([0] the sum). Plain
- * multiply and add, not fused: on the M4 VFMA takes 3 cycles, VMUL + VADD 2. */
+ * channels (yy: their samples interleaved), by Goertzel's recurrence (one
+ * multiply, three adds per sample, line and channel; the two channels share a
+ * pass), into the window-basis right-hand sides ra, rb ([0] the sum). With
+ * half != NULL, also each beacon's fundamental over the first m/2 samples
+ * (half[k] = {Re a, Im a, Re b, Im b}: the switch test's S1, same pass). */
 static void fit_rhs2(const orvs_mb_fit_t *g, const float *yy, uint16_t m, float ra[MB_NP_MAX],
-                     float rb[MB_NP_MAX])
+                     float rb[MB_NP_MAX], float half[][4])
 {
     float sa = 0.0f, sb = 0.0f;
     for (uint16_t j = 0; j < m; j++) {
@@ -618,59 +691,54 @@ static void fit_rhs2(const orvs_mb_fit_t *g, const float *yy, uint16_t m, float 
     }
     ra[0] = sa;
     rb[0] = sb;
+    const uint16_t mh = (uint16_t)(m / 2u);
     for (int k = 0; k < g->nb; k++) {
         for (int h = 0; h < g->nh[k]; h++) {
             const float lam = g->g_lam[k][h];
-            float ua = 0.0f, da = 0.0f, ub = 0.0f, db = 0.0f;
-            const float *y = yy;
-            const uint16_t m2 = (uint16_t)(m & ~1u);  /* two samples per pass (loop overhead) */
-            uint16_t j = 0;
-            if (g->g_form[k][h] == 1u) {
-                for (; j < m2; j += 2u, y += 4) {
-                    da = lam * ua + da + y[0];
-                    ua = da + ua;
-                    db = lam * ub + db + y[1];
-                    ub = db + ub;
-                    da = lam * ua + da + y[2];
-                    ua = da + ua;
-                    db = lam * ub + db + y[3];
-                    ub = db + ub;
-                }
-                for (; j < m; j++, y += 2) {
-                    da = lam * ua + da + y[0];
-                    ua = da + ua;
-                    db = lam * ub + db + y[1];
-                    ub = db + ub;
-                }
+            const int form1 = g->g_form[k][h] == 1u;
+            float st[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+            if (h == 0 && half != NULL) {
+                goertzel_span(lam, form1, yy, 0u, mh, st);
+                line_close_at(g, k, st[0], st[1], g->g_hr[k], g->g_hi[k], &half[k][0]);
+                line_close_at(g, k, st[2], st[3], g->g_hr[k], g->g_hi[k], &half[k][2]);
+                goertzel_span(lam, form1, yy, mh, m, st);
             } else {
-                for (; j < m2; j += 2u, y += 4) {
-                    da = lam * ua - da + y[0];
-                    ua = da - ua;
-                    db = lam * ub - db + y[1];
-                    ub = db - ub;
-                    da = lam * ua - da + y[2];
-                    ua = da - ua;
-                    db = lam * ub - db + y[3];
-                    ub = db - ub;
-                }
-                for (; j < m; j++, y += 2) {
-                    da = lam * ua - da + y[0];
-                    ua = da - ua;
-                    db = lam * ub - db + y[1];
-                    ub = db - ub;
-                }
+                goertzel_span(lam, form1, yy, 0u, m, st);
             }
-            line_close(g, k, h, ua, da, ra);
-            line_close(g, k, h, ub, db, rb);
+            line_close(g, k, h, st[0], st[1], ra);
+            line_close(g, k, h, st[2], st[3], rb);
         }
     }
+}
+
+/* The switch test (the loop's identity guard, README "Identity"): each beacon's
+ * fundamental summed over the window's first half, S1, against the whole
+ * window's S. Over an even number of the lowest beacon's periods every beacon
+ * has whole periods in each half, so a steady beacon gives S = 2 S1 and
+ * D = S - 2 S1 is noise alone (E|D|^2 = m sigma^2 per channel); a beacon that
+ * switches on or off inside the window gives |D| ~ its amplitude. Returns
+ * max over beacons of (|D_a|^2 + |D_b|^2) / (2 m) [counts^2]: in a steady window
+ * chi2(4)/4 times one channel's per-sample noise variance. */
+static float switch_stat(const orvs_mb_fit_t *g, uint16_t m, const float ra[], const float rb[],
+                         const float half[][4])
+{
+    float best = 0.0f;
+    for (int k = 0; k < g->nb; k++) {
+        const int i = g->off[k];
+        const float d0 = ra[i] - 2.0f * half[k][0], d1 = ra[i + 1] - 2.0f * half[k][1];
+        const float d2 = rb[i] - 2.0f * half[k][2], d3 = rb[i + 1] - 2.0f * half[k][3];
+        const float q = (d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3) / (2.0f * (float)m);
+        if (q > best && isfinite(q))
+            best = q;
+    }
+    return best;
 }
 
 /* The cached path's fit of both channels (uniform, strided, same step and m):
  * both right-hand sides in one pass, the coefficients x = M^-1 r by the cached
  * inverse (one pass over it for both channels), rotated to t_ref. */
-static void fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const basis_t *B,
-                            const orvs_mb_fit_t *g, chan_fit_t cf[2])
+static float fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const basis_t *B,
+                             const orvs_mb_fit_t *g, chan_fit_t cf[2])
 {
     const int np = B->np;
     const uint16_t m = p->c[0].m;
@@ -683,7 +751,9 @@ static void fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const bas
             y[2 * j + (uint16_t)c] = (float)s[(uint32_t)j * q->idx_stride].value - q->mean;
     }
     float r[2][MB_NP_MAX], x[2][MB_NP_MAX];
-    fit_rhs2(g, y, m, r[0], r[1]);
+    float half[MB_NB_MAX][4];
+    fit_rhs2(g, y, m, r[0], r[1], B->halves ? half : NULL);
+    const float sw = B->halves ? switch_stat(g, m, r[0], r[1], (const float (*)[4])half) : 0.0f;
     /* two rows per pass: each r element loaded once for four products */
     int i = 0;
     for (; i + 1 < np; i += 2) {
@@ -713,12 +783,14 @@ static void fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const bas
     }
     for (int c = 0; c < 2; c++) {
         const hf_chan_t *q = &p->c[c];
-        memset(&cf[c], 0, sizeof cf[c]);
         const int64_t t0 = (int64_t)q->t_first + (int64_t)q->skip * (int64_t)step - p->t_ref;
+        cf[c].L = NULL;  /* the cache's inverse is used instead (no memset: rotate_to_ref
+                            writes every coefficient of the basis) */
         cf[c].used = m;
         cf[c].tsum = (int64_t)m * t0 + (int64_t)step * ((int64_t)m * (m - 1) / 2);
         rotate_to_ref(B, t0, x[c], &cf[c]);
     }
+    return sw;
 }
 
 /* What both entry points share: the pair's scan, every beacon's basis entry
@@ -727,7 +799,7 @@ static void fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const bas
  * p: the pair's scan (hf_pair_scan or hf_pair_from_scan), its window set here.
  * Returns 0 when nothing can be fitted (out[] then cleared estimates). */
 static int setup(int n_beacons, const float freqs_hz[], orvs_pair_est_t out[], hf_pair_t *p,
-                 basis_t *B, int map[], int *guard)
+                 basis_t *B, int map[], int *guard, int with_guard)
 {
     for (int k = 0; k < n_beacons; k++) {
         memset(&out[k], 0, sizeof out[k]);
@@ -771,7 +843,8 @@ static int setup(int n_beacons, const float freqs_hz[], orvs_pair_est_t out[], h
      * spreads sidebands into it (README, "Identity"). */
     const float per = (float)p->c[0].m * d0 * fmin;
     const int nper = (int)(per + 0.5f);
-    if (nper >= 2 && (nper % 2) == 0 && fabsf(per - (float)nper) < 0.05f) {
+    B->halves = nper >= 2 && (nper % 2) == 0 && fabsf(per - (float)nper) < 0.05f;
+    if (with_guard && B->halves) {
         *guard = B->nb;
         B->nh[*guard] = usable_harmonics(0.5f * fmin, d);
         B->off[*guard] = B->np;
@@ -786,14 +859,21 @@ static int setup(int n_beacons, const float freqs_hz[], orvs_pair_est_t out[], h
  * covariance from each channel's factor (finish) or the cached fit's blocks
  * (finish_cached: its own function, so the loop's stack never carries the
  * general path's inverse columns). */
-static void estimate_one(const chan_fit_t cf[2], const basis_t *B, const hf_pair_t *p, int k,
-                         const float C[][2 * HF_NH_MAX], orvs_pair_est_t *o)
+/* Centre of the pair's used samples [ns from the frame start] (one 64-bit
+ * division per pair, shared by its beacons). */
+static float centre_ns(const chan_fit_t cf[2], const hf_pair_t *p)
 {
     const uint16_t nu = (uint16_t)(cf[0].used + cf[1].used);
+    return nu ? (float)(p->t_ref + (cf[0].tsum + cf[1].tsum) / (int64_t)nu) : 0.0f;
+}
+
+static void estimate_one(const chan_fit_t cf[2], const basis_t *B, float t_centre, int k,
+                         const float C[][2 * HF_NH_MAX], orvs_pair_est_t *o)
+{
     (void)beacon_estimate(cf, B, k, C, o);
     o->n[0] = cf[0].used;
     o->n[1] = cf[1].used;
-    o->t_centre_ns = nu ? (float)(p->t_ref + (cf[0].tsum + cf[1].tsum) / (int64_t)nu) : 0.0f;
+    o->t_centre_ns = t_centre;
 }
 
 static float finish(const chan_fit_t cf[2], const basis_t *B, const hf_pair_t *p, int n_beacons,
@@ -806,7 +886,7 @@ static float finish(const chan_fit_t cf[2], const basis_t *B, const hf_pair_t *p
         if (map[k] < 0)
             continue;
         cov_block(cf, B->np, B->off[map[k]], 2 * B->nh[map[k]], C);
-        estimate_one(cf, B, p, map[k], (const float (*)[2 * HF_NH_MAX])C, &out[k]);
+        estimate_one(cf, B, centre_ns(cf, p), map[k], (const float (*)[2 * HF_NH_MAX])C, &out[k]);
     }
     if (guard < 0)
         return 0.0f;
@@ -820,11 +900,12 @@ static float finish_cached(const chan_fit_t cf[2], const basis_t *B, const hf_pa
 {
     if (!cf[0].ok || !cf[1].ok)
         return 0.0f;
+    const float tc = centre_ns(cf, p);
     for (int k = 0; k < n_beacons; k++) {
         if (map[k] < 0)
             continue;
         const int j = map[k];
-        estimate_one(cf, B, p, j, (const float (*)[2 * HF_NH_MAX])g->W[j], &out[k]);
+        estimate_one(cf, B, tc, j, (const float (*)[2 * HF_NH_MAX])g->W[j], &out[k]);
     }
     if (guard < 0)
         return 0.0f;
@@ -843,7 +924,7 @@ float orvs_demod_lockin_multi(const orvs_frame_t *f, uint8_t ch_a, uint8_t ch_b,
     basis_t B;
     int map[ORVS_MB_MAX], guard;
     hf_pair_scan(f, ch_a, ch_b, sat_low, sat_high, &p);
-    if (!setup(n_beacons, freqs_hz, out, &p, &B, map, &guard))
+    if (!setup(n_beacons, freqs_hz, out, &p, &B, map, &guard, 1))
         return 0.0f;
     chan_fit_t cf[2];
     float L[2][MB_TRI];
@@ -876,7 +957,7 @@ float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, u
         return -1.0f;
     }
     hf_pair_from_scan(fs, ch_a, ch_b, sat_low, sat_high, &p);
-    if (!setup(n_beacons, freqs_hz, out, &p, &B, map, &guard))
+    if (!setup(n_beacons, freqs_hz, out, &p, &B, map, &guard, 0))
         return 0.0f;
     const hf_chan_t *qa = &p.c[0], *qb = &p.c[1];
     const uint16_t nvf = hf_n_valid(f);
@@ -890,6 +971,7 @@ float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, u
     if (!fit->ok)
         return 0.0f;
     chan_fit_t cf[2];
-    fit_pair_cached(f, &p, &B, fit, cf);
-    return finish_cached(cf, &B, &p, n_beacons, map, guard, fit, out);
+    float sw = fit_pair_cached(f, &p, &B, fit, cf);
+    (void)finish_cached(cf, &B, &p, n_beacons, map, guard, fit, out);
+    return (cf[0].ok && cf[1].ok) ? sw : 0.0f;
 }

@@ -53,7 +53,7 @@ static uint32_t thesis_conv(const orvs_config_t *cfg)
 
 static float sim_window_s(const orvs_config_t *cfg)
 {
-    return cfg->sim_periods / (orvs_config_window_hz(cfg) * (1.0f - cfg->freq_tol));
+    return orvs_config_window_s(cfg);
 }
 
 static void pair_segment(const orvs_config_t *cfg, uint8_t axis, uint8_t stage,

@@ -23,9 +23,13 @@
  *   from hardware/frontend.toml [beacon_plans] (divisors 24, 12 or 48, 24, 12, 6);
  *   other frequencies run but leak (README). tol: each beacon's clock tolerance,
  *   fraction (1e-6 .. 0.01; a crystal is 1e-4): its tracked frequency stays within
- *   freq_hz[b] x (1 +/- tol). The frame then spans cfg->sim_periods periods of the
- *   lowest table frequency (cfg->beacon_hz is not used for it). Requires the
- *   simultaneous plan and the lock-in estimator. */
+ *   freq_hz[b] x (1 +/- tol). The frame then spans an even number of periods of
+ *   the lowest table frequency (the switch test halves the window), at least
+ *   cfg->sim_periods and at least ORVS_MB_WIN_MIN samples per channel (the
+ *   fit's fixed cost per frame spread over ~4 ms: every locked plan gets the
+ *   same 96-sample window, 2 periods of fs_ch / 48), with the table's tol as the
+ *   margin (orvs_config_window_s; cfg->beacon_hz and freq_tol are not used).
+ *   Requires the simultaneous plan and the lock-in estimator. */
 typedef struct {
     uint8_t n;
     uint8_t id[ORVS_MB_MAX];
@@ -67,6 +71,14 @@ void orvs_config_default(orvs_config_t *cfg);
 /* The frequency whose periods size the simultaneous plan's frame [Hz]:
  * cfg->beacon_hz, or with a beacon table (beacons.n > 0) its lowest frequency. */
 float orvs_config_window_hz(const orvs_config_t *cfg);
+
+/* Several beacons: the joint fit's window holds at least this many samples per
+ * channel (config.h, beacons). */
+#define ORVS_MB_WIN_MIN 96
+
+/* The simultaneous plan's frame duration [s]: sim_periods periods of beacon_hz
+ * at -freq_tol, or with a beacon table the several-beacon frame above. */
+float orvs_config_window_s(const orvs_config_t *cfg);
 
 /* 0 if every field is in range, else a negative code naming the first bad field
  * (ORVS_CFG_E_*); the core refuses to run on a bad config. */

@@ -60,19 +60,28 @@ typedef struct {
     float g_lam[ORVS_MB_BASES][ORVS_MB_NH];      /* Goertzel (Reinsch) per line */
     float g_c[ORVS_MB_BASES][ORVS_MB_NH], g_s[ORVS_MB_BASES][ORVS_MB_NH];
     float g_er[ORVS_MB_BASES][ORVS_MB_NH], g_ei[ORVS_MB_BASES][ORVS_MB_NH];
+    float g_hr[ORVS_MB_BASES], g_hi[ORVS_MB_BASES]; /* the fundamental's half-window closing */
     uint8_t g_form[ORVS_MB_BASES][ORVS_MB_NH];   /* 1: cos h w step > 0, 2: otherwise */
     uint8_t _pad[1];
     uint32_t rebuilds;                           /* factorisations made (a cost counter) */
 } orvs_mb_fit_t;
 
-/* orvs_demod_lockin_multi on a frame already scanned (fs: its scan, fs_scan;
- * NULL fits nothing and returns -1) through the cached factorisation *fit (not NULL; rebuilt when
- * the beacons' frequencies, the window or the step changed): the measurement
- * loop's path. Same estimates as orvs_demod_lockin_multi up to float rounding
- * (the right-hand side by Goertzel's recurrence instead of the rotated basis).
+/* The measurement loop's joint fit: orvs_demod_lockin_multi's estimates on a
+ * frame already scanned (fs: its scan, fs_scan; NULL fits nothing and returns
+ * -1), through the cached factorisation *fit (not NULL; rebuilt when the
+ * beacons' frequencies, the window or the step changed), up to float rounding
+ * (the right-hand side by Goertzel's recurrence, the normal matrix in closed
+ * form). Without the guard comb: the switch test takes its place, and it is
+ * what this returns: max over the beacons of their fundamental's whole-window
+ * sum against twice its first half's, (|D_a|^2 + |D_b|^2) / (2 m) [counts^2],
+ * in a steady window one channel's per-sample noise variance times chi2(4)/4
+ * (every beacon has whole periods in each half when the window holds an even
+ * number of the lowest's periods; else 0: no test), and about a beacon's
+ * squared amplitude x m/8 when it switches on or off inside the window (README
+ * "Identity": unlike the guard comb, it sees every beacon, the far ones too).
  * Only for a pair whose two channels are uniformly sampled at one step with
- * windows of equal length <= ORVS_MB_WIN_MAX samples (the simultaneous plan's frames):
- * otherwise it fits nothing and returns -1 (out[] cleared). */
+ * windows of equal length <= ORVS_MB_WIN_MAX samples (the simultaneous plan's
+ * frames): otherwise it fits nothing and returns -1 (out[] cleared). */
 float orvs_demod_lockin_multi_fit(const orvs_frame_t *f, const fs_frame_t *fs, uint8_t ch_a,
                                   uint8_t ch_b, int n_beacons, const float freqs_hz[],
                                   uint16_t sat_low, uint16_t sat_high, orvs_mb_fit_t *fit,

@@ -280,14 +280,16 @@ def solve(
 
 
 def _schur_solve(
-    nrm: object, g: ArrayF, n_glob: int, covariance: bool
+    nrm: object, g: ArrayF, n_glob: int, covariance: bool, chunk: int = 64
 ) -> tuple[ArrayF, ArrayF | None]:
     """Solve the normal equations N x = g whose first ``n_glob`` unknowns are
     the flight's and the passes' (dense) and the rest the instants' states
     (banded: half-bandwidth 9, each instant's 9 states coupled to their own
     process at the next instant). Banded Cholesky of the instants' block and a
-    dense Schur complement; returns x and, with ``covariance``, the global
-    block of N^-1."""
+    dense Schur complement built ``chunk`` columns at a time (an hour's flight
+    has ~500 global unknowns and ~65,000 banded ones: never the whole
+    65,000 x 500 block in memory); returns x and, with ``covariance``, the
+    global block of N^-1."""
     import scipy.linalg as sl
     import scipy.sparse as sp
 
@@ -295,20 +297,22 @@ def _schur_solve(
     m = n.shape[0]
     s_ = slice(n_glob, m)
     n_pp = n[:n_glob, :n_glob].toarray()
-    n_sp = n[s_, :n_glob].toarray()
+    n_sp = sp.csc_matrix(n[s_, :n_glob])
     n_ss = sp.dia_matrix(n[s_, s_])
     u = 9
     ab = np.zeros((u + 1, m - n_glob))
-    for off in range(u + 1):  # upper form for solveh_banded: ab[u - off, j] = N[j - off, j]
-        d = n_ss.diagonal(off)
-        ab[u - off, off:] = d
+    for off in range(u + 1):  # upper form: ab[u - off, j] = N[j - off, j]
+        ab[u - off, off:] = n_ss.diagonal(off)
+    cho = (sl.cholesky_banded(ab, lower=False, check_finite=False), False)
     g2 = g.reshape(m, -1)
-    rhs = np.column_stack([n_sp, g2[n_glob:]])
-    sol = sl.solveh_banded(ab, rhs, lower=False, check_finite=False)
-    y, z = sol[:, :n_glob], sol[:, n_glob:]
-    schur = n_pp - n_sp.T @ y
+    schur = n_pp.copy()
+    for c0 in range(0, n_glob, chunk):
+        c1 = min(c0 + chunk, n_glob)
+        y = sl.cho_solve_banded(cho, n_sp[:, c0:c1].toarray(), check_finite=False)
+        schur[:, c0:c1] -= n_sp.T @ y
+    z = sl.cho_solve_banded(cho, g2[n_glob:], check_finite=False)
     xg = np.linalg.solve(schur, g2[:n_glob] - n_sp.T @ z)
-    xs = z - y @ xg
+    xs = sl.cho_solve_banded(cho, g2[n_glob:] - n_sp @ xg, check_finite=False)
     cov = np.linalg.inv(schur) if covariance else None
     x = np.concatenate([xg, xs])
     return (x if g.ndim == 2 else x[:, 0]), cov

@@ -112,7 +112,8 @@ def test_arm_count_scales_with_the_work() -> None:
 
 
 @pytest.mark.xfail(strict=True, reason="issue 14 target not met: four beacons through the "
-                   "loop cost ~30 % of the M4 at 50 Hz output (every frame fitted); see report")  # fmt: skip
+                   "loop cost 25.7 % of the M4 at 60 Hz output (240 frames/s, every frame "
+                   "fitted, averaged by 4), over the 25 % budget; see report")  # fmt: skip
 def test_four_beacons_at_50hz_within_the_load_budget(bench_res: dict) -> None:
     """The issue's target: four beacons at 50 Hz output within the 25 % load
     budget of the one-beacon path (above), as the image runs."""

@@ -57,7 +57,8 @@ def test_issue_14_targets(sb: dict[str, Any]) -> None:
     targets rest on the flight's luck as much as on the fit: the simulated
     estimate's yaw wanders by 0.15 deg (60 s), so its 300 s mean is known to
     0.085 deg only (1-sigma, the planner's figure too); on four other seeds the
-    pair's yaw error was 0.02-0.09 and the square's worst axis 0.06-0.11."""
+    pair's yaw error was 0.01-0.09 (one above 0.05) and the square's worst
+    axis 0.06-0.14 (two above 0.1), the roll always within 0.1."""
     pair, sq = sb["pair_cots"], sb["square_thesis"]
     assert sb["roll_bias_error_cots_pair_deg"] <= 0.1 and sb["yaw_bias_error_deg"] <= 0.05
     assert sb["square_max_bias_error_deg"] <= 0.1

@@ -46,7 +46,7 @@ beyond what the data show).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -120,7 +120,6 @@ class Layout:
     inst: ArrayI  # (n,) index of each sample's instant
     t_inst: ArrayF  # (M,) s, sorted
     mid: ArrayF  # (K,) s, each pass's middle
-    processes: list[tuple[int, float, float]] = field(default_factory=list)  # (col0, sigma, tau)
 
     @property
     def n_par(self) -> int:
@@ -145,10 +144,11 @@ def layout(t: ArrayF, pass_id: ArrayI, n_pass: int) -> Layout:
     return Layout(n_pass=n_pass, inst=inst.astype(np.int64), t_inst=u * 1e-6, mid=mid)
 
 
-def _ou_precision(t: ArrayF, sigma: float, tau: float) -> tuple[ArrayF, ArrayF, ArrayF]:
+def _ou_precision(t: ArrayF, sigma: float, tau: float) -> tuple[ArrayF, ArrayF]:
     """Tridiagonal prior precision of a stationary first-order Gauss-Markov
     process sampled at sorted times ``t`` (1-sigma ``sigma``, time constant
-    ``tau``): its (diagonal, off-diagonal) and the row factor's entries."""
+    ``tau``): its diagonal and off-diagonal. x_0 ~ N(0, sigma^2) and each
+    x_j - phi_j x_(j-1) ~ N(0, sigma^2 (1 - phi_j^2)), phi_j = exp(-dt_j / tau)."""
     m = len(t)
     phi = np.exp(-np.diff(t) / tau)
     q = 1.0 / (sigma**2 * np.maximum(1.0 - phi**2, 1e-12))  # precision of each innovation
@@ -157,7 +157,7 @@ def _ou_precision(t: ArrayF, sigma: float, tau: float) -> tuple[ArrayF, ArrayF, 
     diag[1:] += q
     diag[:-1] += q * phi**2
     off = -q * phi
-    return diag, off, phi
+    return diag, off
 
 
 def prior_precision(lay: Layout, model: ErrorModel) -> tuple[ArrayI, ArrayI, ArrayF]:
@@ -186,7 +186,7 @@ def prior_precision(lay: Layout, model: ErrorModel) -> tuple[ArrayI, ArrayI, Arr
         if sig[s] <= 0 or len(c) == 0:
             add(c, c, np.full(len(c), 1e12))  # not modelled: held at zero
             continue
-        diag, off, _ = _ou_precision(lay.t_inst, sig[s], tau[s])
+        diag, off = _ou_precision(lay.t_inst, sig[s], tau[s])
         add(c, c, diag)
         add(c[1:], c[:-1], off)
         add(c[:-1], c[1:], off)

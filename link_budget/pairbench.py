@@ -320,7 +320,7 @@ def crosstalk(
                 t0_ns=10**9 + i * FRAME_PERIOD_NS,
                 core_beacon_hz=min(freqs),
             )
-            if set(np.unique(fr[0].channel).tolist()) != {1, 2, 3, 4}:
+            if np.any(fe.channels.stage[np.asarray(fr[0].channel, dtype=np.int64)] != 3):
                 raise OrvsError("crosstalk: the beacons leave stage 3; lower their power")
             res.append(core_angles(core_ratios(fe, fr, ff), table)[0, 0])
         d.append(res[1] - res[0])

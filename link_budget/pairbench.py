@@ -45,7 +45,8 @@ Figures (all per 50 Hz measurement, one window each):
   Cramer-Rao bound: :func:`link_budget.pairgeom.pair_bound` of each beacon's
   per-axis CRB (:func:`link_budget.crb.window_bound`, that beacon alone in the
   frame's samples: over the locked plan's window the beacons are orthogonal,
-  so the joint information is block-diagonal). The bound counts every sample
+  and the neighbour costs the fit nothing measurable, ``crosstalk_sigma_ratio``
+  ~1, so each beacon's own bound stands for the joint one). The bound counts every sample
   the acquisition takes; the core fits two whole periods of them (48 of 51 per
   channel: 0.26 dB of the gap).
 """

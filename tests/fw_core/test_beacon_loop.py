@@ -254,3 +254,42 @@ def test_stage_two_with_several_beacons(dsp, fe) -> None:
         assert all(m.stage_x == 2 and m.stage_y == 2 for m in ms)
         assert all(m.valid for m in ms)
         assert abs(np.degrees(np.mean([m.angle_x for m in ms])) - DIRS[b][0]) < 0.3
+
+
+@pytest.mark.parametrize("switching", [3, 2])
+def test_switching_far_beacon_of_the_quad(dsp, fe, switching) -> None:
+    """The quad with only one beacon lit (the 3.9 or 2.0 kHz one, 30x the weak
+    power) switching on and off: the dark beacons never get a valid measurement.
+    The guard comb of orvs_demod_lockin_multi sits next to the low beacons only
+    and let the 3.9 kHz one give them 13 / 13 / 8 valid of 60; the loop's switch
+    test sees every beacon."""
+    freqs = locked_plan(fe, 4)
+    rng = np.random.default_rng(5)
+    powers = [0.0] * 4
+    powers[switching] = 30 * P_WEAK
+    sp = specs(freqs, powers, rng, TOL)
+    dark = [mb.BeaconSpec(i, freqs[i], 0.0) for i in range(4)]
+    n = 120
+    kw: dict[str, Any] = {"jitter": False, "seed": 6}
+    on, off = frames_of(fe, sp, freqs, n, **kw), frames_of(fe, dark, freqs, n, **kw)
+    frames, level, k = [], False, 0
+    while k < n:
+        for _ in range(int(rng.integers(4, 10))):
+            if k < n:
+                frames.append(on[k] if level else off[k])
+                k += 1
+        if k < n:
+            a, b = (on[k], off[k]) if level else (off[k], on[k])
+            t = np.asarray(a.t_ns)
+            cut = t < rng.uniform(0.05, 0.95) * float(t.max())
+            v = np.where(cut, np.asarray(a.value), np.asarray(b.value)).astype(np.uint16)
+            frames.append(type(a)(a.t0_us, a.seq, a.t_ns, v, a.channel, a.flags))
+            level = not level
+            k += 1
+    out = run(dsp, table_config(dsp, freqs, windows=1), frames)
+    for b, bid in enumerate(IDS):
+        valid = sum(m.valid for m in out if m.beacon_id == bid)
+        if b == switching:
+            assert valid > 20  # lit about half the time, after the warm-up
+        else:
+            assert valid == 0, (bid, valid)

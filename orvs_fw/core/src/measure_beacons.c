@@ -234,7 +234,16 @@ __attribute__((noinline)) static int beacons_frame(const orvs_config_t *cfg,
                                                    orvs_state_t *st, const orvs_frame_t *f,
                                                    orvs_measurement_t out[ORVS_MB_MAX])
 {
-    if (orvs_config_check(cfg) != ORVS_CFG_OK) {
+    /* checked when it changed (a table's check is ~600 cycles a frame, 0.1 % of
+     * the M4; the single path checks every frame) */
+    if (!(st->mb.checked_valid && memcmp(&st->mb.checked, cfg, sizeof *cfg) == 0)) {
+        st->mb.checked_valid = 0u;
+        if (orvs_config_check(cfg) == ORVS_CFG_OK) {
+            st->mb.checked = *cfg;
+            st->mb.checked_valid = 1u;
+        }
+    }
+    if (!st->mb.checked_valid) {
         bad_config(st, cfg, f, &out[0]);
         st->out_seq++;
         st->frames++;

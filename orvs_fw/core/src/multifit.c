@@ -207,6 +207,35 @@ static void rotate_to_ref(const basis_t *B, int64_t t0, const float x[], chan_fi
             cf->ok = 0;
 }
 
+/* rotate_to_ref with the rotations kept in g per channel c of the pair: a
+ * channel's window start relative to t_ref is the same frame after frame (and
+ * for both axes of the simultaneous plan), so its sines and cosines are reused
+ * while t0 stays (and until the factorisation is rebuilt). */
+static void rotate_cached(const basis_t *B, int64_t t0, const float x[], chan_fit_t *cf,
+                          orvs_mb_fit_t *g, int c)
+{
+    if (!g->rot_valid[c] || g->rot_t0[c] != t0) {
+        rotate_to_ref(B, t0, x, cf);  /* the coefficients, and cf->rc / rs kept */
+        memcpy(g->rot_c[c], cf->rc, sizeof g->rot_c[c]);
+        memcpy(g->rot_s[c], cf->rs, sizeof g->rot_s[c]);
+        g->rot_t0[c] = t0;
+        g->rot_valid[c] = 1u;
+        return;
+    }
+    cf->coef[0] = x[0];
+    cf->rotated = 1u;
+    cf->ok = isfinite(x[0]);
+    for (int k = 0; k < B->nb; k++)
+        for (int h = 0; h < B->nh[k]; h++) {
+            const int i = B->off[k] + 2 * h;
+            const float hc = g->rot_c[c][i], hs = g->rot_s[c][i];
+            cf->coef[i] = x[i] * hc + x[i + 1] * hs;
+            cf->coef[i + 1] = -x[i] * hs + x[i + 1] * hc;
+            if (!isfinite(cf->coef[i]) || !isfinite(cf->coef[i + 1]))
+                cf->ok = 0;
+        }
+}
+
 /* Both channels of a pair uniformly sampled at the same step over windows of
  * the same length (the simultaneous plan): in each channel's window-relative
  * basis (phases from its own first window sample) the normal matrix is the same,
@@ -632,10 +661,9 @@ static inline void goertzel_span(float lam, int form1, const float *yy, uint16_t
 {
     float ua = st[0], da = st[1], ub = st[2], db = st[3];
     const float *y = yy + 2u * j0;
-    uint16_t j = j0;
-    const uint16_t j2 = (uint16_t)(j0 + ((uint16_t)(j1 - j0) & ~1u));
+    const float *end2 = y + 2u * ((uint32_t)(j1 - j0) & ~1u), *end = yy + 2u * j1;
     if (form1) {
-        for (; j < j2; j += 2u, y += 4) {
+        for (; y != end2; y += 4) {
             da = lam * ua + da + y[0];
             ua = da + ua;
             db = lam * ub + db + y[1];
@@ -645,14 +673,14 @@ static inline void goertzel_span(float lam, int form1, const float *yy, uint16_t
             db = lam * ub + db + y[3];
             ub = db + ub;
         }
-        for (; j < j1; j++, y += 2) {
+        for (; y != end; y += 2) {
             da = lam * ua + da + y[0];
             ua = da + ua;
             db = lam * ub + db + y[1];
             ub = db + ub;
         }
     } else {
-        for (; j < j2; j += 2u, y += 4) {
+        for (; y != end2; y += 4) {
             da = lam * ua - da + y[0];
             ua = da - ua;
             db = lam * ub - db + y[1];
@@ -662,7 +690,7 @@ static inline void goertzel_span(float lam, int form1, const float *yy, uint16_t
             db = lam * ub - db + y[3];
             ub = db - ub;
         }
-        for (; j < j1; j++, y += 2) {
+        for (; y != end; y += 2) {
             da = lam * ua - da + y[0];
             ua = da - ua;
             db = lam * ub - db + y[1];
@@ -678,19 +706,13 @@ static inline void goertzel_span(float lam, int form1, const float *yy, uint16_t
 /* sum_j y_j {cos, sin}(h w step j) over the window for every line of g and both
  * channels (yy: their samples interleaved), by Goertzel's recurrence (one
  * multiply, three adds per sample, line and channel; the two channels share a
- * pass), into the window-basis right-hand sides ra, rb ([0] the sum). With
+ * pass), into the window-basis right-hand sides ra, rb ([0], the window's sum,
+ * is the caller's: from the scan's integer sums). With
  * half != NULL, also each beacon's fundamental over the first m/2 samples
  * (half[k] = {Re a, Im a, Re b, Im b}: the switch test's S1, same pass). */
 static void fit_rhs2(const orvs_mb_fit_t *g, const float *yy, uint16_t m, float ra[MB_NP_MAX],
                      float rb[MB_NP_MAX], float half[][4])
 {
-    float sa = 0.0f, sb = 0.0f;
-    for (uint16_t j = 0; j < m; j++) {
-        sa += yy[2 * j];
-        sb += yy[2 * j + 1];
-    }
-    ra[0] = sa;
-    rb[0] = sb;
     const uint16_t mh = (uint16_t)(m / 2u);
     for (int k = 0; k < g->nb; k++) {
         for (int h = 0; h < g->nh[k]; h++) {
@@ -738,20 +760,38 @@ static float switch_stat(const orvs_mb_fit_t *g, uint16_t m, const float ra[], c
  * both right-hand sides in one pass, the coefficients x = M^-1 r by the cached
  * inverse (one pass over it for both channels), rotated to t_ref. */
 static float fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const basis_t *B,
-                             const orvs_mb_fit_t *g, chan_fit_t cf[2])
+                             orvs_mb_fit_t *g, chan_fit_t cf[2])
 {
     const int np = B->np;
     const uint16_t m = p->c[0].m;
     const uint32_t step = p->c[0].step_ns;
     float y[2 * ORVS_MB_WIN_MAX];  /* the two channels' samples interleaved */
-    for (int c = 0; c < 2; c++) {
-        const hf_chan_t *q = &p->c[c];
-        const orvs_sample_t *s = &f->s[q->first_idx + (uint32_t)q->skip * q->idx_stride];
-        for (uint16_t j = 0; j < m; j++)
-            y[2 * j + (uint16_t)c] = (float)s[(uint32_t)j * q->idx_stride].value - q->mean;
+    {
+        const hf_chan_t *qa = &p->c[0], *qb = &p->c[1];
+        const orvs_sample_t *sa = &f->s[qa->first_idx + (uint32_t)qa->skip * qa->idx_stride];
+        const orvs_sample_t *sb = &f->s[qb->first_idx + (uint32_t)qb->skip * qb->idx_stride];
+        const uint32_t da = qa->idx_stride, db = qb->idx_stride;
+        const float ma = qa->mean, mb = qb->mean;
+        float *yp = y;
+        for (uint16_t j = 0; j < m; j++, sa += da, sb += db, yp += 2) {
+            yp[0] = (float)sa->value - ma;
+            yp[1] = (float)sb->value - mb;
+        }
     }
     float r[2][MB_NP_MAX], x[2][MB_NP_MAX];
     float half[MB_NB_MAX][4];
+    /* the offset's right-hand side, sum (value - mean) over the window: the
+     * scan's integer sum less the few samples outside the window (no pass) */
+    for (int c = 0; c < 2; c++) {
+        const hf_chan_t *q = &p->c[c];
+        uint32_t sw = q->sum;
+        const orvs_sample_t *s0 = &f->s[q->first_idx];
+        for (uint16_t j = 0; j < q->skip; j++)
+            sw -= s0[(uint32_t)j * q->idx_stride].value;
+        for (uint32_t j = (uint32_t)q->skip + m; j < q->n; j++)
+            sw -= s0[j * q->idx_stride].value;
+        r[c][0] = (float)sw - (float)m * q->mean;
+    }
     fit_rhs2(g, y, m, r[0], r[1], B->halves ? half : NULL);
     const float sw = B->halves ? switch_stat(g, m, r[0], r[1], (const float (*)[4])half) : 0.0f;
     /* two rows per pass: each r element loaded once for four products */
@@ -788,7 +828,7 @@ static float fit_pair_cached(const orvs_frame_t *f, const hf_pair_t *p, const ba
                             writes every coefficient of the basis) */
         cf[c].used = m;
         cf[c].tsum = (int64_t)m * t0 + (int64_t)step * ((int64_t)m * (m - 1) / 2);
-        rotate_to_ref(B, t0, x[c], &cf[c]);
+        rotate_cached(B, t0, x[c], &cf[c], g, c);
     }
     return sw;
 }

@@ -78,6 +78,10 @@ typedef struct {
     orvs_beacon_table_t table; /* the table b[] belongs to */
     /* added after the first API: */
     orvs_mb_fit_t fit;      /* the joint fit's factorisation, shared by both axes */
+    orvs_config_t checked;  /* the last config orvs_config_check passed (compared byte
+                               for byte: a changed field is checked again) */
+    uint8_t checked_valid;
+    uint8_t _pad2[7];
 } orvs_beacons_state_t;
 
 typedef struct {

@@ -62,7 +62,10 @@ typedef struct {
     float g_er[ORVS_MB_BASES][ORVS_MB_NH], g_ei[ORVS_MB_BASES][ORVS_MB_NH];
     float g_hr[ORVS_MB_BASES], g_hi[ORVS_MB_BASES]; /* the fundamental's half-window closing */
     uint8_t g_form[ORVS_MB_BASES][ORVS_MB_NH];   /* 1: cos h w step > 0, 2: otherwise */
-    uint8_t _pad[1];
+    uint8_t rot_valid[2];                        /* per channel of a pair: its rotation to t_ref */
+    uint8_t _pad[3];
+    int64_t rot_t0[2];
+    float rot_c[2][ORVS_MB_NP], rot_s[2][ORVS_MB_NP];
     uint32_t rebuilds;                           /* factorisations made (a cost counter) */
 } orvs_mb_fit_t;
 

@@ -325,8 +325,10 @@ def summarise(recs: list[dict[str, Any]]) -> dict[str, Any]:
         g: float(np.median([r["bound_excess_deg"] for r in recs if r["gps"] == g]))
         for g in sorted({r["gps"] for r in recs})
     }
+    # roll and pitch (issue 11's target; one beacon's weakly observed yaw is not in it)
     worst_bias = max(
-        (abs(v) for r in rtk for v in r["bias_error_deg"].values()), default=float("nan")
+        (abs(r["bias_error_deg"][k]) for r in rtk for k in ("roll", "pitch")),
+        default=float("nan"),
     )
     return {
         "bound_coverage": float(np.mean(checks)) if checks else float("nan"),

@@ -41,6 +41,14 @@ def test_rtk_bound_is_tight_and_bias_recovered(fast):
             assert abs(c["bias_error_deg"][ax]) <= 0.06, c
             assert c["bias_sigma_deg"][ax] < 0.05
     assert fast["bound_excess_rtk_deg"] <= 0.2
+    # the summary's figure is the one-beacon RTK cases' roll/pitch error (issue 11's key)
+    worst = max(
+        abs(c["bias_error_deg"][ax])
+        for c in rtk
+        if c["layout"] == "one"
+        for ax in ("roll", "pitch")
+    )
+    assert fast["rtk_bias_error_max_deg"] == worst <= 0.05
 
 
 def test_loose_gps_says_so_and_stays_sound(fast):

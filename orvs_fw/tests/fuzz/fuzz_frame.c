@@ -6,7 +6,10 @@
  * Up to 6 frames go through one state; every output field must be finite and
  * the ratios in [-1, 1] whatever the bytes. Each frame also goes through the
  * several-beacon joint fit (multi.h) with 1..4 beacons (byte 0's top bits) on
- * the sampling-locked plan: its estimates and guard must be finite. */
+ * the sampling-locked plan: its estimates and guard must be finite; and through
+ * the several-beacon loop (orvs_process_frame_beacons) with a table of those
+ * beacons on its own state: at most one measurement per beacon, each finite,
+ * with a table id, in table order. */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -47,6 +50,20 @@ static void check_multi(const orvs_frame_t *f, unsigned nb)
 }
 
 static orvs_frame_t frame;  /* 8 KB: off the fuzzer's stack */
+static orvs_state_t st_mb;  /* the several-beacon loop's state (its fit cache: ~7 KB) */
+
+static void check_beacons_loop(const orvs_config_t *cfg, const orvs_frame_t *f, unsigned nb)
+{
+    orvs_measurement_t out[ORVS_MB_MAX];
+    int k = orvs_process_frame_beacons(cfg, NULL, &st_mb, f, out);
+    if (k < 0 || k > (int)nb)
+        abort();
+    for (int b = 0; b < k; b++) {
+        check(&out[b]);
+        if (k == (int)nb && out[b].beacon_id != cfg->beacons.id[b])
+            abort();
+    }
+}
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
@@ -62,6 +79,17 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     size -= 2;
     orvs_state_t st;
     orvs_state_init(&cfg, &st);
+    const unsigned nb = 1u + ((data[-2] >> 4) & 3u);
+    orvs_config_t cfg_mb;
+    orvs_config_default(&cfg_mb);
+    cfg_mb.windows_averaged = cfg.windows_averaged;
+    cfg_mb.beacons.n = (uint8_t)nb;
+    for (unsigned b = 0; b < nb; b++) {
+        static const float div[ORVS_MB_MAX] = {48.0f, 24.0f, 12.0f, 6.0f};
+        cfg_mb.beacons.id[b] = (uint8_t)(10u + b);
+        cfg_mb.beacons.freq_hz[b] = 1e9f / (4.0f * 10638.0f) / div[b];
+    }
+    orvs_state_init(&cfg_mb, &st_mb);
     orvs_measurement_t m;
     size_t pos = 0;
     for (int fr = 0; fr < 6 && pos < size; fr++) {
@@ -105,6 +133,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (orvs_process_frame(&cfg, NULL, &st, &frame, &m))
             check(&m);
         check_multi(&frame, 1 + ((data[-2] >> 4) & 3u));
+        check_beacons_loop(&cfg_mb, &frame, nb);
     }
     return 0;
 }

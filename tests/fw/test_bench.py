@@ -111,12 +111,11 @@ def test_arm_count_scales_with_the_work() -> None:
     assert armcount.CYCLES["load"] == 2 and armcount.BRANCH_REFILL == 2
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14 target not met: four beacons through the "
-                   "loop cost 25.7 % of the M4 at 60 Hz output (240 frames/s, every frame "
-                   "fitted, averaged by 4), over the 25 % budget; see report")  # fmt: skip
 def test_four_beacons_at_50hz_within_the_load_budget(bench_res: dict) -> None:
     """The issue's target: four beacons at 50 Hz output within the 25 % load
-    budget of the one-beacon path (above), as the image runs."""
+    budget of the one-beacon path (above), as the image runs (24.7 % at 60 Hz
+    output, 240 frames/s averaged by 4, when written); more beacons cost more."""
     mb = {r["beacons"]: r for r in bench_res["beacons"]}
     assert mb[4]["output_hz"] >= 50.0
     assert 5.0 < mb[4]["cpu_load_percent"] <= 25.0
+    assert mb[1]["cpu_load_percent"] < mb[2]["cpu_load_percent"] < mb[4]["cpu_load_percent"]

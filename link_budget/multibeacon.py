@@ -263,6 +263,8 @@ def synth_windows(
     core_beacon_hz: float | None = None,
     frame_period_ns: int | None = None,
     frame_jitter_ns: int = 0,
+    core: Any | None = None,
+    measurements: list[Any] | None = None,
 ) -> tuple[list[Any], list[dict[str, Any]]]:
     """ADC sample windows with several beacons in view, on the core's schedule.
 
@@ -283,7 +285,12 @@ def synth_windows(
     20 ms, one per 50 Hz output, so a beacon's phase differs frame to frame)
     instead of back to back, each start later by a uniform 0 .. ``frame_jitter_ns``
     (its own random stream from ``seed``: the loop's timing, so the frames
-    sample every phase of the beacons as in flight)."""
+    sample every phase of the beacons as in flight). ``core``: an ``orvs.dsp.Core``
+    to acquire with instead of a fresh one of ``acq_plan`` (e.g. configured with
+    a beacon table and a calibration table); with ``measurements`` a list, each
+    frame's measurements are appended to it (with a beacon table the core's
+    several-beacon loop, ``Core.acquire_beacons``: one per beacon; else the
+    one-beacon loop's, a list of 0 or 1)."""
     from link_budget.timedomain import BeaconInView, FrontEndModel
     from orvs import windows
 
@@ -311,7 +318,9 @@ def synth_windows(
         BeaconInView(c, b.angle_x_rad, b.angle_y_rad, b.power_density_w_m2)
         for c, b in zip(clocks, beacons, strict=True)
     ]
-    core = _core(acq_plan, beacon_hz=core_beacon_hz)
+    if core is None:
+        core = _core(acq_plan, beacon_hz=core_beacon_hz)
+    several = getattr(core.config, "beacons", None) is not None
     starts = np.random.default_rng([0 if seed is None else seed, 14]).integers(
         0, int(frame_jitter_ns) + 1, n_frames
     )
@@ -339,7 +348,14 @@ def synth_windows(
                     "ym": float(ym),
                 }
             )
-        fr, _ = core.acquire(lambda ch, t: model.sample_beacons(ch, t, views), t0)
+        fn = lambda ch, t: model.sample_beacons(ch, t, views)  # noqa: E731
+        if several:
+            fr, ms = core.acquire_beacons(fn, t0)
+        else:
+            fr, m = core.acquire(fn, t0)
+            ms = [] if m is None else [m]
+        if measurements is not None:
+            measurements.append(ms)
         frames.append(windows.Frame.from_core(fr))
         truth.append(rec)
         t0 = (

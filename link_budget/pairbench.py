@@ -23,8 +23,8 @@ leave ~0.017 deg of crosstalk (``crosstalk_untracked_deg``): the core must
 track each beacon's frequency.
 
 Calibration. The model's PSD compresses the ratio toward the electrodes
-(``[nonlinearity]``): through the nominal lens model 7.1 deg reads 6.9 deg
-and the pair's distance 2.4 % long. A sensor carries a calibration table
+(``[nonlinearity]``): through the nominal lens model 7.13 deg reads 7.02 deg
+and the pair's distance 1.5 % long (40.62 m for 40 m, noise-free). A sensor carries a calibration table
 (orvs_cal); here it is the model's own PSD map inverted
 (:func:`link_budget.timedomain.psd_angles`) on a 65 x 65 grid of ratios,
 looked up by the core, so what remains of the calibration is its bilinear
@@ -201,6 +201,42 @@ def _dirs(scene: PairScene) -> list[tuple[float, float]]:
     return [(a[0], a[1]), (a[2], a[3])]
 
 
+LOOP_SETTLE = 30  # frames before the loop's figures count: tracking, noise smoothing
+
+
+def loop_core(fe: FrontEnd, freqs: Sequence[float], tolerance: float, table: bytes) -> Any | None:
+    """The core's several-beacon measurement loop (``orvs.dsp.Core`` with a beacon
+    table: ids 1, 2, ... at ``freqs``, the clocks' ``tolerance`` as its tracking
+    range; simultaneous plan, lock-in, one window per output) with the
+    calibration ``table`` loaded; None when the core refuses the table (a plan
+    whose window would not fit its buffer, e.g. the free 1 / 2 kHz plan)."""
+    from link_budget.sweep import _dsp
+
+    dsp = _dsp()
+    try:
+        cfg = dsp.CoreConfig.default().replace(
+            plan=dsp.Plan.SIMULTANEOUS,
+            estimator=dsp.Estimator.LOCKIN,
+            windows_averaged=1,
+            beacons=dsp.BeaconTable(
+                tuple(range(1, len(freqs) + 1)), tuple(float(f) for f in freqs), tolerance
+            ),
+        )
+    except OrvsError:
+        return None
+    return dsp.Core(cfg, table=table)
+
+
+def _acquisition(
+    fe: FrontEnd, freqs: Sequence[float], tolerance: float, table: bytes
+) -> dict[str, Any]:
+    """synth_windows keywords for the frames of a plan: the loop's own acquisition
+    when the core takes the table, else the one-beacon simultaneous plan at the
+    lowest beacon (two of its periods)."""
+    core = loop_core(fe, freqs, tolerance, table)
+    return {"core": core} if core is not None else {"core_beacon_hz": min(freqs)}
+
+
 def pair_measurements(
     fe: FrontEnd,
     scene: PairScene,
@@ -215,7 +251,12 @@ def pair_measurements(
     """The pair through the core, noise on: per frame and beacon the core's angles
     [rad], per frame its distance [m] (``orvs.dsp.pair_distance``) and heading
     [rad]; the truth (angles, distance); the Cramer-Rao bound per beacon and axis
-    [rad] in the frames' samples (module docstring)."""
+    [rad] in the frames' samples (module docstring). The angles are the core's
+    several-beacon measurement loop's (:func:`loop_core`: its own acquisition,
+    stage choice, frequency tracking, calibration lookup; invalid or before
+    :data:`LOOP_SETTLE` frames: NaN), with its reported sigmas; where the core
+    refuses the table, the joint fit's (``lockin_multi`` at the true
+    frequencies, then the lookup) on the one-beacon plan's frames."""
     from link_budget.crb import window_bound
     from link_budget.multibeacon import synth_windows
     from link_budget.pairgeom import image_heading_rad
@@ -225,20 +266,38 @@ def pair_measurements(
     dsp = _dsp()
     rng = np.random.default_rng(seed)
     sp = _specs(freqs, [scene.power_density_w_m2] * 2, _dirs(scene), rng, tolerance)
+    table = model_caltable(fe) if table is None else table
+    acq = _acquisition(fe, freqs, tolerance, table)
+    loop = "core" in acq
+    settle = LOOP_SETTLE if loop else 1  # the one-beacon plan: its stage settling
+    ms: list[Any] = []
     frames, truth = synth_windows(
         fe,
         sp,
-        n_frames=n_frames + 1,
+        n_frames=n_frames + settle,
         seed=seed,
         variant=variant,
-        core_beacon_hz=min(freqs),
         frame_period_ns=FRAME_PERIOD_NS,
         frame_jitter_ns=FRAME_JITTER_NS,
+        measurements=ms,
+        **acq,
     )
-    frames, truth = frames[1:], truth[1:]  # the first: the plan's stage settling
-    table = model_caltable(fe) if table is None else table
-    tracked = [s.true_frequency_hz for s in sp]
-    ang = core_angles(core_ratios(fe, frames, tracked), table)  # (frames, 2, 2)
+    frames, truth, ms = frames[settle:], truth[settle:], ms[settle:]
+    reported = np.full((len(frames), 2, 2), np.nan)
+    if loop:
+        from orvs import status
+
+        mask = status.invalid_mask()
+        ang = np.full((len(frames), 2, 2), np.nan)
+        for i, row in enumerate(ms):
+            for m in row:
+                b = int(m.beacon_id) - 1
+                if 0 <= b < 2 and not int(m.status) & mask:
+                    ang[i, b] = (m.angle_x, m.angle_y)
+                    reported[i, b] = (m.sigma_x, m.sigma_y)
+    else:
+        tracked = [s.true_frequency_hz for s in sp]
+        ang = core_angles(core_ratios(fe, frames, tracked), table)  # (frames, 2, 2)
     flat = ang.reshape(len(frames), 4)
     dist = np.array(
         [
@@ -272,7 +331,9 @@ def pair_measurements(
             var[b] += np.array([wb["x"].sigma_angle_rad, wb["y"].sigma_angle_rad]) ** 2
     crb = np.sqrt(var / len(picks))
     return {
+        "demodulator": "loop" if loop else "fit",
         "angles_rad": ang,
+        "reported_sigma_rad": reported,
         "distance_m": dist,
         "heading_rad": heading,
         "true_angles_rad": np.array(scene.angles_rad).reshape(2, 2),
@@ -319,7 +380,7 @@ def crosstalk(
                 noise=False,
                 jitter=False,
                 t0_ns=10**9 + i * FRAME_PERIOD_NS,
-                core_beacon_hz=min(freqs),
+                **_acquisition(fe, freqs, tolerance, table),
             )
             if np.any(fe.channels.stage[np.asarray(fr[0].channel, dtype=np.int64)] != 3):
                 raise OrvsError("crosstalk: the beacons leave stage 3; lower their power")
@@ -366,7 +427,7 @@ def crosstalk_sigma_ratio(
             seed=seed,
             variant=variant,
             jitter=False,
-            core_beacon_hz=min(freqs),
+            **_acquisition(fe, freqs, tolerance, table),
             frame_period_ns=FRAME_PERIOD_NS,
             frame_jitter_ns=FRAME_JITTER_NS,
         )
@@ -411,7 +472,7 @@ def phase_floor(
         noise=False,
         jitter=False,
         seed=seed,
-        core_beacon_hz=min(freqs),
+        **_acquisition(fe, freqs, tolerance, table),
         frame_period_ns=FRAME_PERIOD_NS,
         frame_jitter_ns=FRAME_JITTER_NS,
     )
@@ -513,6 +574,9 @@ def run_pair_bench(
                 "crb_deg": np.degrees(crb[b]).tolist(),
                 "gap_to_bound_db": (20 * np.log10(sig[b] / crb[b])).tolist(),
                 "bias_deg": np.degrees(bias).tolist(),
+                "reported_sigma_deg": [
+                    math.degrees(_mean(m["reported_sigma_rad"][:, b, k])) for k in range(2)
+                ],
                 "phase_floor_deg": floor[b].tolist(),
                 "phase_floor_template_oracle_deg": floor_orc[b].tolist(),
             }
@@ -526,6 +590,7 @@ def run_pair_bench(
         beacons[b]["sigma_eq67_deg"] = [math.degrees(sx), math.degrees(sy)]
     return {
         "beacons_in_view": 2,
+        "demodulator": m["demodulator"],
         "variant": variant,
         "plan": plan if frequencies_hz is None else None,
         "frequencies_hz": list(freqs),
@@ -580,8 +645,13 @@ def run_pair_bench(
 
 def format_pair_table(obj: dict[str, Any]) -> str:
     s = obj["scene"]
+    how = (
+        "the core's several-beacon loop"
+        if obj["demodulator"] == "loop"
+        else "the core's joint fit (lockin_multi; the loop refuses this table)"
+    )
     lines = [
-        f"two beacons through the core: pair of beacon {s['beacon']}, baseline {s['baseline_m']:g} m, "
+        f"two beacons through {how}: pair of beacon {s['beacon']}, baseline {s['baseline_m']:g} m, "
         f"{s['height_m']:g} m above the midpoint ({s['power_density_mw_m2']:.4g} mW/m^2 each), "
         f"{', '.join(f'{f:.2f}' for f in obj['frequencies_hz'])} Hz, {obj['clock']} clocks "
         f"(+/-{obj['clock_tolerance']:g}), variant {obj['variant']}, {obj['n']} measurements",
@@ -591,7 +661,8 @@ def format_pair_table(obj: dict[str, Any]) -> str:
             f"  beacon {b['beacon']} at ({b['angle_deg'][0]:+.2f}, {b['angle_deg'][1]:+.2f}) deg: sigma "
             f"{b['sigma_deg'][0]:.4f} / {b['sigma_deg'][1]:.4f} deg (x / y), CRB "
             f"{b['crb_deg'][0]:.4f} / {b['crb_deg'][1]:.4f}, Eq. 6.7 "
-            f"{b['sigma_eq67_deg'][0]:.4f} / {b['sigma_eq67_deg'][1]:.4f}; noise-free phase floor "
+            f"{b['sigma_eq67_deg'][0]:.4f} / {b['sigma_eq67_deg'][1]:.4f}; reported "
+            f"{b['reported_sigma_deg'][0]:.4f} / {b['reported_sigma_deg'][1]:.4f}; noise-free phase floor "
             f"{b['phase_floor_deg'][0]:.4f} / {b['phase_floor_deg'][1]:.4f} (template ORACLE "
             f"{b['phase_floor_template_oracle_deg'][0]:.4f} / "
             f"{b['phase_floor_template_oracle_deg'][1]:.4f})"

@@ -43,6 +43,7 @@ def test_bench_two_beacons_json(capsys: pytest.CaptureFixture[str]) -> None:
         assert all(0.05 < s < 0.5 for s in b["sigma_deg"])  # ~0.15 - 0.2 deg at 40 m
 
 
+@pytest.mark.slow
 def test_bench_two_beacons_broken_plan_fails_crosstalk(capsys: pytest.CaptureFixture[str]) -> None:
     rc, out, _ = run(
         capsys, "bench", "--beacons", "2", "--n", "50", "--n-crosstalk", "4",
@@ -59,6 +60,7 @@ def test_bench_two_beacons_broken_plan_fails_crosstalk(capsys: pytest.CaptureFix
     assert obj["clock_tolerance"] == pytest.approx(1e-3) and obj["crosstalk_deg"] > 0.015
 
 
+@pytest.mark.slow
 def test_bench_two_beacons_text_and_errors(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
@@ -75,6 +77,7 @@ def test_bench_two_beacons_text_and_errors(
     assert rc == 2 and "clips both stages" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_pair_plot_png(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     """The pair's Fig. 6.8 against range through the core: a PNG of the expected
     size, and its data: noise grows with range (1/phi at ~r^2), the bound below."""

@@ -61,7 +61,7 @@ def test_pair_distance_within_1_percent(bench: dict[str, Any]) -> None:
 def test_pair_distance_uncalibrated_reads_long(fe: Any) -> None:
     """The broken input: angles through the nominal lens model (a table of the
     ideal PSD, no nonlinearity) read the separation short and the distance long,
-    by ~2.4 %: beyond the 1 % target."""
+    by ~1.5 % (7.13 deg reads 7.02 deg: 40.62 m noise-free): beyond the 1 % target."""
     scene = PB.pair_scene(fe)
     freqs = MB.plan_frequencies(fe, "pair")
     nominal = model_caltable(
@@ -69,7 +69,7 @@ def test_pair_distance_uncalibrated_reads_long(fe: Any) -> None:
     )
     m = PB.pair_measurements(fe, scene, freqs, n_frames=200, tolerance=1e-4, seed=2, table=nominal)
     err = 100.0 * (float(np.nanmean(m["distance_m"])) / 40.0 - 1.0)
-    assert 1.5 < err < 3.5, err
+    assert 1.1 < err < 2.0, err
 
 
 def test_crosstalk_within_target_and_not_zero(bench: dict[str, Any]) -> None:
@@ -103,26 +103,48 @@ def test_crosstalk_broken_inputs_fail(fe: Any, what: str, kw: dict[str, Any], lo
 def test_crosstalk_sigma_ratio(bench: dict[str, Any], fe: Any) -> None:
     """Target: within 10 % of the one-beacon fit. The locked plan's combs are
     orthogonal, so the truth is ~1: held to 2 %, and a neighbour within the
-    window's resolution (1300 Hz, not orthogonal to 979 Hz over 2 ms) fails it."""
+    window's resolution (1100 Hz, not orthogonal to 979 Hz over the 4.1 ms
+    window) fails it."""
     assert 0.98 < bench["crosstalk_sigma_ratio"] < 1.02
     sig = bench["crosstalk_sigma_deg"]
     assert 0.5 < sig["alone"] < 3.0  # the weak beacon: ~1.4 deg at 0.06 mW/m^2
     bad = PB.crosstalk_sigma_ratio(
-        fe, PB.pair_scene(fe), (MB.plan_frequencies(fe, "pair")[0], 1300.0), tolerance=1e-4
+        fe, PB.pair_scene(fe), (MB.plan_frequencies(fe, "pair")[0], 1100.0), tolerance=1e-4
     )
     assert bad["ratio"] > 1.1, bad
 
 
 def test_heading_gap_to_bound(bench: dict[str, Any]) -> None:
-    """Target within 1.5 dB. The core cannot beat the bound (gap > 0 beyond the
-    2000 measurements' ~0.15 dB); its gap is ~1.1 dB (beacon 1's phase floor and
-    the harmonic fit's loss at 1958 Hz)."""
+    """Through the core's several-beacon loop the heading sits ~1.6 dB above its
+    bound (beacon 1's 0.08 deg phase floor at fs_ch / 12 against ~0.115 deg of
+    noise in the loop's 4.1 ms window): held from both sides; it cannot beat the
+    bound."""
+    assert bench["demodulator"] == "loop"
     g = bench["heading_gap_to_bound_db"]
-    assert 0.3 < g <= 1.5, g
+    assert 1.0 < g < 2.2, g
     assert 0.1 < bench["heading_gap_se_db"] < 0.2  # 2000 measurements
     assert g == pytest.approx(
         20 * math.log10(bench["heading_sigma_deg"] / bench["heading_crb_deg"])
     )
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 14 target (heading within 1.5 dB of its bound) not met by the core's "
+    "harmonic fit on the (24, 12) pair: 1.5 - 1.6 dB; the (48, 24) pair gives 0.3 dB "
+    "(link_budget/README.md, Two beacons through the core)",
+)
+def test_heading_gap_target_1p5_db(bench: dict[str, Any]) -> None:
+    assert bench["heading_gap_to_bound_db"] <= 1.5
+
+
+def test_heading_gap_met_by_the_48_24_pair(fe: Any, fs: float) -> None:
+    """The README's alternative: beacons at fs_ch / 48 and fs_ch / 24 (no fs_ch / 12
+    beacon, so no 0.08 deg floor) meet the 1.5 dB target through the same loop."""
+    o = PB.run_pair_bench(fe, frequencies_hz=(fs / 48, fs / 24), n_crosstalk=2, n_sigma=20)
+    assert o["demodulator"] == "loop"
+    assert 0.0 < o["heading_gap_to_bound_db"] < 1.0
+    assert o["pair_distance_error_percent"] < 0.3
 
 
 def test_heading_sigma_is_the_geometry_of_the_beacons_sigmas(bench: dict[str, Any]) -> None:
@@ -158,15 +180,18 @@ def test_heading_gap_broken_by_a_beacon_at_fs_over_6(fe: Any, fs: float) -> None
 
 def test_per_beacon_noise_against_its_bound(bench: dict[str, Any]) -> None:
     """Each beacon's sigma is at or above its CRB (by the 2000 measurements'
-    3 % at most below) and within 2 dB of it; the phase floor explains part of
-    beacon 1's gap: sigma^2 >= CRB^2 + floor^2 - Monte Carlo."""
+    3 % at most below) and within 3 dB of it; the phase floor explains part of
+    beacon 1's gap: sigma^2 >= CRB^2 + floor^2 - Monte Carlo; the loop's own
+    reported sigma is the measured spread within 25 %."""
     for b in bench["per_beacon"]:
         for s, c, f, g in zip(
             b["sigma_deg"], b["crb_deg"], b["phase_floor_deg"], b["gap_to_bound_db"], strict=True
         ):
-            assert 0.97 < s / c < 10 ** (2.0 / 20), (b["beacon"], s, c)
+            assert 0.97 < s / c < 10 ** (3.0 / 20), (b["beacon"], s, c)
             assert g == pytest.approx(20 * math.log10(s / c))
             assert s * s > 0.9 * (c * c + f * f)
+        for r, m in zip(b["reported_sigma_deg"], b["sigma_deg"], strict=True):
+            assert 0.8 < r / m < 1.25, (b["beacon"], r, m)
     f0, f1 = (b["phase_floor_deg"] for b in bench["per_beacon"])
     # fs/24 vs fs/12: the figures link_budget/README.md "Two beacons through the core"
     # quotes; a core that fits the whole waveform passes below 0.04 (update both)

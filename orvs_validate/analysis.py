@@ -322,9 +322,7 @@ def analyse(
     fit_t = per_pass_offsets(q, p_ant, mx, my, fsx, fsy, pid, k, survey)
     # the full error model (t given): per-pass offset and drift, the GPS's per-fix
     # error and the estimate's wander, on the sensor's own noise (orvs_validate.error_model)
-    fit_j = joint_fit(
-        q, p_ant, mx, my, fsx, fsy, pid, k, survey, noise=np.stack([sx, sy], -1), t=t
-    )
+    fit_j = joint_fit(q, p_ant, mx, my, fsx, fsy, pid, k, survey, noise=np.stack([sx, sy], -1), t=t)
     drifting = survey.gps_drift_rate_mps > 0
     if drifting:
         pxt, pyt, _ = predict_angles(q, p_ant, survey, fit_t.offsets[pid])

@@ -714,6 +714,7 @@ def range_sweep(
     tol = clock_tolerance(fe, clock)
     table = model_caltable(fe)
     rows = []
+    demod = "fit"
     for j, h in enumerate(heights_m):
         scene = pair_scene(fe, beacon, float(h), baseline_m)
         if scene.angles_rad[2] > math.radians(fe.optics.fov_half_housing_deg):
@@ -724,6 +725,7 @@ def range_sweep(
         m = pair_measurements(
             fe, scene, freqs, n_frames=n, tolerance=tol, seed=seed + j, variant=variant, table=table
         )
+        demod = m["demodulator"]
         ang = m["angles_rad"]
         valid = np.isfinite(ang.reshape(len(ang), 4)).all(axis=1)
         crb = m["crb_rad"]
@@ -761,5 +763,6 @@ def range_sweep(
         "variant": variant,
         "clock": clock,
         "n": n,
+        "demodulator": demod,
         "rows": rows,
     }

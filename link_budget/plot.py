@@ -13,6 +13,10 @@ from link_budget.frontend import FrontEnd
 from orvs.errors import OrvsError
 
 _MARKERS = {"rectified": "o", "lockin": "s"}
+_DEMOD = {  # link_budget.pairbench's demodulator names, as the pair plot says them
+    "loop": "several-beacon loop: tracking, stage choice, calibration lookup",
+    "fit": "joint fit lockin_multi, calibration lookup",
+}
 
 
 def _pyplot(out: Path) -> Any:
@@ -215,7 +219,8 @@ def plot_pair_range(sweep: dict[str, Any], out: Path) -> Path:
         a.legend(fontsize=7)
     fig.suptitle(
         f"Pair of beacon {sweep['beacon']} {sweep['baseline_m']:g} m apart, sensor above the "
-        f"midpoint: through the core (lockin_multi, calibration lookup, pair_distance)\n"
+        f"midpoint: through the core ({_DEMOD.get(sweep.get('demodulator', 'fit'), '?')}, "
+        "pair_distance)\n"
         f"plan {sweep['plan']} ({', '.join(f'{f:.2f}' for f in sweep['frequencies_hz'])} Hz), "
         f"{sweep['clock']} clocks, variant '{sweep['variant']}', {sweep['n']} measurements "
         "per range; lines: Cramer-Rao bounds",

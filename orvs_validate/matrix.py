@@ -380,7 +380,7 @@ def table(res: dict[str, Any]) -> str:
     """The per-case table as text (one line a case)."""
     head = (
         f"{'layout':>6} {'bias':>5} {'gps':>6} {'passes':>11} {'dur':>4} {'drift':>5} {'true':>6} {'bound':>7} "
-        f"{'excess':>7} {'roll b^':>8} {'+/-':>5} {'pitch b^':>8} {'+/-':>5} {'sep':>3} {'within':>6} ok"
+        f"{'excess':>7} {'roll b^':>8} {'+/-':>5} {'pitch b^':>8} {'+/-':>5} {'yaw b^':>7} {'+/-':>5} {'sep':>3} {'within':>6} ok"
     )
     lines = [head]
     for r in res["cases"]:
@@ -390,7 +390,12 @@ def table(res: dict[str, Any]) -> str:
             f"{'on' if r['drift'] else 'off':>5} {r['true_max_error_deg']:6.2f} {r['bound_deg']:7.2f} "
             f"{r['bound_excess_deg']:7.2f} {r['recovered_bias_deg']['roll']:+8.3f} {r['bias_sigma_deg']['roll']:5.2f} "
             f"{r['recovered_bias_deg']['pitch']:+8.3f} {r['bias_sigma_deg']['pitch']:5.2f} "
-            f"{'y' if r['bias_separable'] else 'n':>3} {max(r['within_pass_variation_deg'].values()):6.2f} "
+            + (
+                f"{r['recovered_bias_deg']['yaw']:+7.3f} {r['bias_sigma_deg']['yaw']:5.2f} "
+                if "yaw" in r["recovered_bias_deg"]
+                else f"{'-':>7} {'-':>5} "  # yaw not observed
+            )
+            + f"{'y' if r['bias_separable'] else 'n':>3} {max(r['within_pass_variation_deg'].values()):6.2f} "
             f"{'ok' if ok else 'MISS'}"
         )
     lines.append(

@@ -119,6 +119,13 @@ def test_several_beacon_cases_are_in_the_matrix(fast):
         assert g["separable"] == sum(c["bias_separable"] for c in rs)
         assert g["separable_axes"]["yaw"] == sum(c["bias_separable_axes"]["yaw"] for c in rs)
         assert g["n_cases"] == len(rs) == g["covered"]
+    # the text table: a line per case (yaw shown where the verdict reports it), the
+    # several-beacon block a line per layout/grade
+    lines = matrix.table(fast).splitlines()
+    assert "yaw b^" in lines[0] and len(lines) == 1 + len(fast["cases"]) + 3 + len(
+        sb["by_layout_grade"]
+    )
+    assert lines[-1].split()[0] == "square/thesis"
 
 
 def test_several_beacons_every_bound_contains_the_truth(fast):

@@ -61,12 +61,12 @@ typedef struct {
 } orvs_beacon_state_t;
 
 /* The several-beacon mode's state: one orvs_beacon_state_t per table entry (same
- * order as cfg->beacons), the guard comb's smoothed level per axis, and the table
+ * order as cfg->beacons), the switch test's smoothed level per axis (guard_*), and the table
  * it was set up for (a changed table resets it: no call needed after a parameter
  * change). */
 typedef struct {
     orvs_beacon_state_t b[ORVS_MB_MAX];
-    float guard_var[2];     /* smoothed guard power per axis [counts^2, of its stage] */
+    float guard_var[2];     /* smoothed switch-test statistic per axis [counts^2, of its stage] */
     uint16_t guard_n[2];    /* frames in guard_var */
     uint8_t guard_stage[2];
     uint8_t acc_n;          /* frames in the current average */
@@ -154,9 +154,12 @@ int orvs_process_frame(const orvs_config_t *cfg, const orvs_caltable_t *table,
  * measurements written to out[0..k): 0 while averaging (every
  * cfg->windows_averaged frames k = cfg->beacons.n, out[b] for table entry b, in
  * table order), each with its beacon_id, its own status (NO_SIGNAL_X/Y from its
- * own SNR, SWITCHING when the window's guard comb tripped, FREQ_UNLOCKED, SAT_X/Y
- * and the frame-level bits shared), amplitudes, angles, sigma, SNR and tracked
- * freq_hz; seq increments per measurement. With cfg->beacons.n == 0 it is
+ * own SNR, SWITCHING when a window's switch test refused it (a beacon switched on
+ * or off inside it: that window is left out of every beacon's average on that
+ * axis), FREQ_UNLOCKED, SAT_X/Y and the frame-level bits shared), amplitudes,
+ * angles, sigma, SNR and tracked freq_hz; seq increments per measurement. The
+ * frame the plan acquires with a table is orvs_config_window_s's (an even
+ * number of the lowest beacon's periods, >= 96 samples per channel). With cfg->beacons.n == 0 it is
  * orvs_process_frame (k = 0 or 1, out[0] bit-identical, beacon_id 0). A bad
  * config gives one BAD_INPUT measurement (k = 1), as orvs_process_frame. out
  * must hold ORVS_MB_MAX measurements. Never writes NaN/Inf. */

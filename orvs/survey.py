@@ -231,8 +231,14 @@ class Survey:
         """Every value used, for the report's inputs-and-settings table."""
         out: dict[str, object] = {}
         for sec, keys in SCHEMA.items():
+            if sec == "beacon" and len(self.beacons) > 1:
+                continue  # every beacon below, not only the first
             for k in keys:
                 out[f"{sec}.{k}"] = self.raw.get(sec, {}).get(k)
+        if len(self.beacons) > 1:
+            for i, b in enumerate(self.beacons):
+                for k, v in vars(b).items():
+                    out[f"beacons[{i}].{k}"] = v
         return out
 
 

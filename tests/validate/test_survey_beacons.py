@@ -83,3 +83,16 @@ def test_template_shows_the_array_and_loads(tmp_path: Path) -> None:
     p.write_text(text)
     s = load_survey(p)
     assert [b.id for b in s.beacons] == [1, 2]
+
+
+def test_settings_list_every_beacon(tmp_path: Path) -> None:
+    """The report's inputs table shows each surveyed beacon, not only the first."""
+    p = tmp_path / "s.toml"
+    p.write_text(_two())
+    st = load_survey(p).settings()
+    assert st["beacons[0].id"] == 3 and st["beacons[1].id"] == 7
+    assert st["beacons[1].lat_deg"] == 40.0101 and st["beacons[1].power_w"] == 2.0
+    assert not any(k.startswith("beacon.") for k in st)
+    p.write_text(OLD)
+    one = load_survey(p).settings()
+    assert one["beacon.lat_deg"] == 40.01 and not any(k.startswith("beacons[") for k in one)

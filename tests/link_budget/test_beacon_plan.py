@@ -17,10 +17,10 @@ from orvs.errors import OrvsError
 
 
 def test_board_plans_are_the_locked_divisors() -> None:
-    assert config.beacon_plan("pair") == ((24, 12), 1e-4)
+    assert config.beacon_plan("pair") == ((48, 24), 1e-4)
     assert config.beacon_plan("quad") == ((48, 24, 12, 6), 1e-4)
     fe = load_frontend()
-    assert fe.beacon_plans["pair"].divisor == (24, 12)
+    assert fe.beacon_plans["pair"].divisor == (48, 24)
     # the crystal clock the plans need is the board's default beacon clock; RC is the
     # named alternative (10x looser)
     assert fe.beacon_clock.frequency_tolerance == fe.beacon_plans["pair"].tolerance == 1e-4
@@ -28,11 +28,11 @@ def test_board_plans_are_the_locked_divisors() -> None:
 
 
 def test_plan_in_hz_for_host_and_board() -> None:
-    """core/README: host port 10638 ns per conversion -> pair 979.19 / 1958.39 Hz;
-    the board's timer-rounded 10750 ns -> 968.99 / 1937.98 Hz."""
+    """core/README: host port 10638 ns per conversion -> pair 489.60 / 979.19 Hz;
+    the board's timer-rounded 10750 ns -> quad 484.50 / 968.99 / 1937.98 / 3875.97 Hz."""
     host = config.beacon_plan_hz("pair", config.channel_rate_hz(10638))
     board = config.beacon_plan_hz("quad", config.channel_rate_hz(10750))
-    assert host == pytest.approx((979.194, 1958.388), abs=1e-3)
+    assert host == pytest.approx((489.597, 979.194), abs=1e-3)
     assert board == pytest.approx((484.496, 968.992, 1937.984, 3875.969), abs=1e-3)
     fe = load_frontend()
     assert MB.conversion_period_ns("host") == 10638.0
@@ -82,7 +82,7 @@ def test_bad_plans_are_refused_naming_the_key(plan: dict[str, Any], msg: str) ->
     with pytest.raises(OrvsError, match=msg) as e:
         config.beacon_plan("bad", d)
     assert "frontend.toml" in str(e.value)
-    assert config.beacon_plan("pair", d) == ((24, 12), 1e-4)  # the others still read
+    assert config.beacon_plan("pair", d) == ((48, 24), 1e-4)  # the others still read
 
 
 def test_unknown_plan_and_bad_rate() -> None:
@@ -96,7 +96,7 @@ def test_unknown_plan_and_bad_rate() -> None:
 
 def test_board_file_with_a_bad_plan_fails_to_load(tmp_path: Any) -> None:
     src = config.FRONTEND_TOML.read_text(encoding="utf-8")
-    bad = src.replace("pair = { divisor = [24, 12]", "pair = { divisor = [24, 11]")
+    bad = src.replace("pair = { divisor = [48, 24]", "pair = { divisor = [48, 23]")
     assert bad != src
     p = tmp_path / "fe.toml"
     p.write_text(bad, encoding="utf-8")

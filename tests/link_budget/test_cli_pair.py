@@ -106,11 +106,11 @@ def test_plans_json_states_divisors_and_both_ports(capsys: pytest.CaptureFixture
     rc, out, _ = run(capsys, "plans", "--plan", "pair", "--n", "10", "--n-crosstalk", "2", "--json")
     assert rc == 0
     p = json.loads(out)["plans"]["pair"]
-    assert p["divisor"] == [24, 12] and p["tolerance"] == 1e-4
+    assert p["divisor"] == [48, 24] and p["tolerance"] == 1e-4
     assert p["conversion_period_ns"] == {"host": 10638.0, "board": 10750.0}
-    assert p["frequency_hz"] == pytest.approx([979.194, 1958.388], abs=1e-3)
-    assert p["frequency_hz_board"] == pytest.approx([968.992, 1937.984], abs=1e-3)
+    assert p["frequency_hz"] == pytest.approx([489.597, 979.194], abs=1e-3)
+    assert p["frequency_hz_board"] == pytest.approx([484.496, 968.992], abs=1e-3)
     # locked: every alias on its own beacon's comb, none within 1/T of the other's
     for acq in ("thesis", "simultaneous"):
         assert p[acq]["collisions_after_sampling"] == 0
-    assert p["simultaneous"]["window_s"] == pytest.approx(2 * 24 / 23500.658, rel=1e-6)
+    assert p["simultaneous"]["window_s"] == pytest.approx(2 * 48 / 23500.658, rel=1e-6)

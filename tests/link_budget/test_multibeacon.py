@@ -88,10 +88,11 @@ def test_board_plans_have_no_collision_before_sampling(plan: str) -> None:
     fr = MB.plan_frequencies(fe, plan)
     tol = fe.beacon_plans[plan].tolerance
     # the thesis window (2.1 ms): every fitted line (k <= 5) of a beacon >= 1/T from
-    # every line of another, drift included
+    # every line of another, drift included (the (48, 24) pair's 490 / 979 Hz
+    # fundamentals are 1.03 x 1/T apart there, 2.00 x in the simultaneous window)
     r = MB.plan_collisions(fe, fr, fe.firmware.thesis_window_s, math.inf, tolerance=tol)
     if plan == "pair":
-        assert r["collisions"] == [] and r["min_separation_in_resolution"] > 2.0
+        assert r["collisions"] == [] and r["min_separation_in_resolution"] > 1.0
     else:
         # the quad's 500 Hz beacon: its 25th and higher harmonics (amplitude < 1e-3
         # of the fundamental... but counted) are within 1/T of the 4 kHz beacon's lines

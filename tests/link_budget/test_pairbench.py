@@ -39,8 +39,12 @@ def test_scene_is_the_issue_s(bench: dict[str, Any]) -> None:
     s = bench["scene"]
     assert (s["beacon"], s["height_m"], s["baseline_m"]) == ("B", 40.0, 10.0)
     assert s["distance_m"] == 40.0 and s["range_m"] == pytest.approx(math.hypot(40, 5))
-    assert bench["frequencies_hz"] == pytest.approx([979.194, 1958.388], abs=1e-3)
-    assert bench["clock_tolerance"] == 1e-4 and bench["valid_fraction"] == 1.0
+    assert bench["frequencies_hz"] == pytest.approx([489.597, 979.194], abs=1e-3)  # (48, 24)
+    assert bench["clock_tolerance"] == 1e-4
+    # the pair's sum sits just under stage 3's clip (0.97 mW/m^2; 490 Hz passes
+    # stage 1 more than 979 Hz, likely): seed 1 has two windows
+    # that clip, each followed by the loop's 8-frame switch guard, 0.9 % invalid
+    assert 0.98 <= bench["valid_fraction"] < 1.0, bench["valid_fraction"]
     # each beacon on its side of the axis, at atan(5 / 40)
     a = math.degrees(math.atan2(5, 40))
     assert bench["per_beacon"][0]["angle_deg"] == pytest.approx([-a, 0.0])
@@ -103,47 +107,52 @@ def test_crosstalk_broken_inputs_fail(fe: Any, what: str, kw: dict[str, Any], lo
 def test_crosstalk_sigma_ratio(bench: dict[str, Any], fe: Any) -> None:
     """Target: within 10 % of the one-beacon fit. The locked plan's combs are
     orthogonal, so the truth is ~1: held to 2 %, and a neighbour within the
-    window's resolution (1100 Hz, not orthogonal to 979 Hz over the 4.1 ms
-    window) fails it."""
+    window's resolution (600 Hz, 110 Hz from 489.6 Hz where 1 / T = 245 Hz over
+    the 4.1 ms window: not orthogonal) fails it."""
     assert 0.98 < bench["crosstalk_sigma_ratio"] < 1.02
     sig = bench["crosstalk_sigma_deg"]
     assert 0.5 < sig["alone"] < 3.0  # the weak beacon: ~1.4 deg at 0.06 mW/m^2
     bad = PB.crosstalk_sigma_ratio(
-        fe, PB.pair_scene(fe), (MB.plan_frequencies(fe, "pair")[0], 1100.0), tolerance=1e-4
+        fe, PB.pair_scene(fe), (MB.plan_frequencies(fe, "pair")[0], 600.0), tolerance=1e-4
     )
     assert bad["ratio"] > 1.1, bad
 
 
 def test_heading_gap_to_bound(bench: dict[str, Any]) -> None:
-    """Through the core's several-beacon loop the heading sits ~1.6 dB above its
-    bound (beacon 1's 0.08 deg phase floor at fs_ch / 12 against ~0.115 deg of
-    noise in the loop's 4.1 ms window): held from both sides; it cannot beat the
-    bound."""
+    """Through the core's several-beacon loop the (48, 24) pair's heading sits
+    0.29 dB above its bound (seeds 2, 3: 0.76, 0.62 dB; floors 0.006 - 0.017 deg
+    against ~0.115 deg of noise in the loop's 4.1 ms window): held from both
+    sides, +-0.14 dB of Monte Carlo; it cannot beat the bound by more than that."""
     assert bench["demodulator"] == "loop"
     g = bench["heading_gap_to_bound_db"]
-    assert 1.0 < g < 2.2, g
+    assert -0.3 < g < 1.0, g
     assert 0.1 < bench["heading_gap_se_db"] < 0.2  # 2000 measurements
     assert g == pytest.approx(
         20 * math.log10(bench["heading_sigma_deg"] / bench["heading_crb_deg"])
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 14 target (heading within 1.5 dB of its bound) not met by the core's "
-    "harmonic fit on the (24, 12) pair: 1.5 - 1.6 dB; the (48, 24) pair gives 0.3 dB "
-    "(link_budget/README.md, Two beacons through the core)",
-)
-def test_heading_gap_target_1p5_db(bench: dict[str, Any]) -> None:
+def test_heading_gap_target_1p5_db(bench: dict[str, Any], fe: Any, fs: float) -> None:
+    """Issue 14's target, heading within 1.5 dB of its bound: met by the board's
+    (48, 24) pair; the (12, 6) pair (both beacons above fs_ch / 24, their folded
+    harmonics M -+ 1 on their own fundamentals) through the same loop misses it."""
     assert bench["heading_gap_to_bound_db"] <= 1.5
+    bad = PB.run_pair_bench(fe, n=300, frequencies_hz=(fs / 12, fs / 6), n_crosstalk=2, n_sigma=20)
+    assert bad["demodulator"] == "loop"
+    assert bad["heading_gap_to_bound_db"] > 1.5, bad["heading_gap_to_bound_db"]
 
 
-def test_heading_gap_met_by_the_48_24_pair(fe: Any, fs: float) -> None:
-    """The README's alternative: beacons at fs_ch / 48 and fs_ch / 24 (no fs_ch / 12
-    beacon, so no 0.08 deg floor) meet the 1.5 dB target through the same loop."""
-    o = PB.run_pair_bench(fe, frequencies_hz=(fs / 48, fs / 24), n_crosstalk=2, n_sigma=20)
+def test_heading_gap_of_the_former_24_12_pair(fe: Any, fs: float) -> None:
+    """Why the board's pair is (48, 24): the former (24, 12) pair's beacon at
+    fs_ch / 12 has a 0.08 deg phase floor (link_budget/README.md "The core's
+    phase floor"), which keeps its heading 1.5 - 1.6 dB from its bound through
+    the same loop (1.54 dB at seed 1, at the target within its +-0.14 dB), and its
+    distance and crosstalk meet theirs."""
+    o = PB.run_pair_bench(fe, frequencies_hz=(fs / 24, fs / 12), n_crosstalk=2, n_sigma=20)
     assert o["demodulator"] == "loop"
-    assert 0.0 < o["heading_gap_to_bound_db"] < 1.0
+    assert 1.0 < o["heading_gap_to_bound_db"] < 2.2, o["heading_gap_to_bound_db"]
+    f1 = o["per_beacon"][1]["phase_floor_deg"]
+    assert 0.04 < min(f1) and max(f1) < 0.12, f1
     assert o["pair_distance_error_percent"] < 0.3
 
 
@@ -193,9 +202,10 @@ def test_per_beacon_noise_against_its_bound(bench: dict[str, Any]) -> None:
         for r, m in zip(b["reported_sigma_deg"], b["sigma_deg"], strict=True):
             assert 0.8 < r / m < 1.25, (b["beacon"], r, m)
     f0, f1 = (b["phase_floor_deg"] for b in bench["per_beacon"])
-    # fs/24 vs fs/12: the figures link_budget/README.md "Two beacons through the core"
-    # quotes; a core that fits the whole waveform passes below 0.04 (update both)
-    assert max(f0) < 0.015 and 0.04 < min(f1) < 0.12, (f0, f1, "README's phase floor changed")
+    # fs/48 vs fs/24: the figures link_budget/README.md "Two beacons through the core"
+    # quotes (the fs/12 floor: test_heading_gap_of_the_former_24_12_pair)
+    assert 0.005 < min(f0) and max(f0) < 0.025, (f0, "README's phase floor changed")
+    assert 0.003 < min(f1) and max(f1) < 0.015, (f1, "README's phase floor changed")
     # a whole-waveform fit (the template ORACLE, each channel at its own sample
     # times) has no such floor: the core's harmonic fit is what leaves it
     for b in bench["per_beacon"]:

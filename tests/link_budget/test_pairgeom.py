@@ -55,7 +55,7 @@ def test_cli_pair_json_and_field_of_view() -> None:
     assert obj["distance_m"] == pytest.approx(40.0, rel=1e-9)
     # through the core's joint fit (link_budget.pairbench.crosstalk): the target 0.01 deg
     assert 5e-4 < obj["crosstalk_deg"] <= 0.01
-    assert obj["crosstalk"]["frequencies_hz"] == pytest.approx([979.194, 1958.388], abs=1e-3)
+    assert obj["crosstalk"]["frequencies_hz"] == pytest.approx([489.597, 979.194], abs=1e-3)
     assert obj["crosstalk"]["clock_tolerance"] == 1e-4
     # ten times the 0.1 deg power density -> ten times less noise (noise-limited scaling)
     s1 = obj["beacons"][0]["sigma_deg"][1]

@@ -268,7 +268,7 @@ def multi_divisors(n: int) -> tuple[int, ...]:
     return tuple(div[:n])
 
 
-_DIVISORS_FALLBACK = {"pair": (24, 12), "quad": (48, 24, 12, 6)}  # README "Several beacons"
+_DIVISORS_FALLBACK = {"pair": (48, 24), "quad": (48, 24, 12, 6)}  # README "Several beacons"
 
 
 def _beacons_signal(freqs: list[float], seed: int = 3) -> Callable[..., np.ndarray]:

@@ -4,7 +4,8 @@ distance from a surveyed pair.
 
 The windows are the time-domain model's (``link_budget.multibeacon.synth_windows``,
 the virtual sensor's signal source) with two beacons at the sampling-locked pair
-plan (fs_ch / 24, fs_ch / 12: orvs_fw/core/README.md "Several beacons"), seen from
+plan (fs_ch / 48, fs_ch / 24, hardware/frontend.toml [beacon_plans] pair;
+orvs_fw/core/README.md "Several beacons"), seen from
 40 m above a 10 m pair, 1 m along and 2 m across its bisector. The sensor runs
 with a calibration table of the model's own PSD
 (``link_budget.timedomain.model_caltable``): the table's job, so that the angles,
@@ -84,7 +85,8 @@ def model() -> Any:
     fr, _ = mb.synth_windows(fe, [mb.BeaconSpec(0, 1000.0, 0.1e-3)], n_frames=1, noise=False)
     t = np.asarray(fr[0].t_ns)[np.asarray(fr[0].channel) == 1]
     fs_ch = 1e9 / float(t[1] - t[0])  # the host plan's per-channel rate
-    return fe, mb, (fs_ch / 24.0, fs_ch / 12.0)
+    m1, m2 = fe.beacon_plans["pair"].divisor
+    return fe, mb, (fs_ch / m1, fs_ch / m2)
 
 
 def _windows(model: Any, lit: tuple[bool, bool] = (True, True), seed: int = 4) -> bytes:
@@ -378,8 +380,8 @@ def test_defaults_are_the_one_beacon_path_and_the_board_plan(
     the quad plan's others), the pair plan's tolerance, no baseline, midpoint."""
     from orvs import config
 
-    fs_ch = model[2][0] * 24.0
     pair, tol = config.beacon_plan("pair")
+    fs_ch = model[2][0] * pair[0]
     quad, _ = config.beacon_plan("quad")
     div = list(pair) + [m for m in quad if m not in pair]
     hz = config.plan_hz(div, fs_ch)
@@ -388,7 +390,8 @@ def test_defaults_are_the_one_beacon_path_and_the_board_plan(
     assert v[protocol.PARAM_BCN_N] == 0.0
     assert [v[p] for p in protocol.PARAM_BCN_ID] == [1.0, 2.0, 3.0, 4.0]
     assert [v[p] for p in protocol.PARAM_BCN_HZ] == pytest.approx(hz, rel=1e-6)
-    assert hz[0] == pytest.approx(979.194, abs=1e-3)  # the core README's pair plan
+    # the board's plan, (48, 24) then the quad's others (12, 6): orvs_fw/README.md
+    assert hz == pytest.approx([489.597, 979.194, 1958.388, 3916.777], abs=1e-3)
     assert v[protocol.PARAM_BCN_TOL] == pytest.approx(tol, rel=1e-6)
     assert v[protocol.PARAM_BCN_BASE_M] == 0.0 and v[protocol.PARAM_LT_BCN] == 0.0
 
@@ -415,8 +418,8 @@ def test_four_beacons_each_with_its_id(run: Any, enc: Any, model: Any, cal_table
     0.3-0.4 deg at fs_ch / 6 (3.9 kHz; link_budget/README.md, the phase floor at low
     divisors)."""
     fe, mb, freqs = model
-    fs_ch = freqs[0] * 24.0
-    div = (24, 12, 48, 6)  # the defaults' order (test_defaults_are_...)
+    fs_ch = freqs[0] * fe.beacon_plans["pair"].divisor[0]
+    div = (48, 24, 12, 6)  # the defaults' order (test_defaults_are_...)
     ids = (11, 12, 13, 14)
     corners = [np.array([x, y, 0.0]) for x, y in ((-3, -3), (-3, 3), (3, 3), (3, -3))]
     specs = [
@@ -425,7 +428,8 @@ def test_four_beacons_each_with_its_id(run: Any, enc: Any, model: Any, cal_table
     ]
     frames, _ = mb.synth_windows(fe, specs, n_frames=80, seed=9)
     data = windows.encode_header(1) + b"".join(windows.encode_frame(f) for f in frames)
-    sets = [(protocol.PARAM_BCN_ID[k], ids[k]) for k in range(4)] + [(protocol.PARAM_BCN_N, 4)]
+    sets: list[tuple[str, float]] = [(protocol.PARAM_BCN_ID[k], ids[k]) for k in range(4)]
+    sets.append((protocol.PARAM_BCN_N, 4))
     r = run(data, mavlink_in=_pack(enc, sets), args=["--table-file", str(cal_table)])
     assert r.rc == 0, r.stderr
     meas = r.of(protocol.MEASUREMENT)

@@ -20,7 +20,7 @@
  *   per-channel sample rate of the simultaneous plan, and no two within 10 % of
  *   each other (the fit's resolution is about half the lowest frequency). The
  *   crosstalk figures need the sampling-locked plan, freq = fs_ch / M with M
- *   from hardware/frontend.toml [beacon_plans] (divisors 24, 12 or 48, 24, 12, 6);
+ *   from hardware/frontend.toml [beacon_plans] (divisors 48, 24 or 48, 24, 12, 6);
  *   other frequencies run but leak (README). tol: each beacon's clock tolerance,
  *   fraction (1e-6 .. 0.01; a crystal is 1e-4): its tracked frequency stays within
  *   freq_hz[b] x (1 +/- tol). The frame then spans an even number of periods of

@@ -38,6 +38,18 @@ def true_max_error_deg(t: np.ndarray, truth_npz: Path) -> float:
     return float(np.degrees(np.max(np.abs(e))))
 
 
+def flight_bias_deg(t: np.ndarray, truth_npz: Path) -> dict[str, float]:
+    """The flight's own bias [deg]: the estimate's mean Euler error (roll, pitch,
+    yaw) over the measurement times ``t`` (autopilot clock) the report used,
+    i.e. the injected bias plus what the attitude-error wander averaged to in
+    this flight, which no data can tell from the injected bias (the bound
+    matrix's truth, :mod:`orvs_validate.matrix`)."""
+    tr = np.load(truth_npz)
+    j = np.clip(np.searchsorted(tr["t_truth"], t), 0, len(tr["t_truth"]) - 1)
+    m = np.degrees(tr["euler_err"][j].mean(axis=0))
+    return {"roll": float(m[0]), "pitch": float(m[1]), "yaw": float(m[2])}
+
+
 def synthesise(out: str, config: dict[str, Any]) -> dict[str, Any]:
     """One synthetic flight into ``out`` (a batch task): its truth.json."""
     from orvs_sim.flight.estimate import AttitudeErrorModel
@@ -123,11 +135,17 @@ def several_beacons(out: Path, opts: dict[str, Any]) -> dict[str, Any]:
         model = ErrorModel.from_survey(load_survey(d / "survey.toml"))
         pl = model_plan(str(f["layout"]), model, pass_specs=flown_passes(a))
         fisher = plan(str(f["layout"]), str(f["gps"]), passes=len(a.passes))
+        fb = flight_bias_deg(a.samples.t, d / "truth.npz")
         res[name] = {
             "passes": len(a.passes),
             "bias_deg": {k: float(np.degrees(v)) for k, v in got.items()},
             "bias_sigma_deg": {k: float(np.degrees(v)) for k, v in sig.items()},
+            # against the injected constant (the issue's wording): the wander's
+            # flight average (yaw 0.085 deg 1-sigma over 300 s) is in it
             "bias_error_deg": {k: abs(float(np.degrees(got[k])) - truth[k]) for k in truth},
+            # against the flight's own mean error (the matrix's truth)
+            "flight_bias_deg": fb,
+            "bias_error_vs_flight_deg": {k: abs(float(np.degrees(got[k])) - fb[k]) for k in truth},
             "planner_sigma_deg": pl.sigma_flight_deg,
             "fisher_table_sigma_deg": fisher.sigma_flight_deg,  # GPS offset + drift only
             "sigma_over_planner": {
@@ -140,6 +158,9 @@ def several_beacons(out: Path, opts: dict[str, Any]) -> dict[str, Any]:
     res["yaw_bias_error_deg"] = res["pair_cots"]["bias_error_deg"]["yaw"]
     res["roll_bias_error_cots_pair_deg"] = res["pair_cots"]["bias_error_deg"]["roll"]
     res["square_max_bias_error_deg"] = max(res["square_thesis"]["bias_error_deg"].values())
+    res["square_max_bias_error_vs_flight_deg"] = max(
+        res["square_thesis"]["bias_error_vs_flight_deg"].values()
+    )
     return res
 
 

@@ -68,3 +68,22 @@ def test_issue_14_targets(sb: dict[str, Any]) -> None:
     # the verdict: the square's roll and pitch told apart from a thesis-grade GPS
     assert sq["verdict"]["bias_separable"] is True
     assert pair["verdict"]["bias_separable_axes"]["roll"] is True
+
+
+def test_bias_against_the_flights_own_mean_error(sb: dict[str, Any]) -> None:
+    """Against the flight's own mean error (injected + the wander's average, the
+    matrix's truth), every axis the layout separates is recovered far inside the
+    issue's 0.05 / 0.1 deg, on any seed (the matrix's worst yaw error over 40
+    cases per layout is 0.006 deg); the injected-value error is the wander's
+    average on top of it. Both sides: the flight's bias is the injected one plus
+    a wander of at most 0.3 deg, and the recovered bias is not the injected one
+    copied (it then differs from the flight's by that wander)."""
+    pair, sq = sb["pair_cots"], sb["square_thesis"]
+    for case, axes in ((pair, ("roll", "yaw")), (sq, ("roll", "pitch", "yaw"))):
+        for ax in axes:
+            assert case["bias_error_vs_flight_deg"][ax] <= 0.05, ax
+        inj = {"roll": 0.3, "pitch": -0.2, "yaw": 2.0}
+        for ax, v in inj.items():
+            assert abs(case["flight_bias_deg"][ax] - v) < 0.3, ax
+        assert max(abs(case["flight_bias_deg"][ax] - inj[ax]) for ax in inj) > 0.005
+    assert sb["square_max_bias_error_vs_flight_deg"] == max(sq["bias_error_vs_flight_deg"].values())

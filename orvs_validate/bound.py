@@ -237,7 +237,10 @@ def verdict(
         within_exp = "undetermined"
     bias_txt = ", ".join(f"{a} {bias[a]:+.2f} +/- {bsig[a]:.2f}" for a in keep)
     parts = [
-        f"Attitude-estimate error <= {bound:.2f} deg (roll {axes['roll']:.2f}, pitch "
+        # the bound holds at every measurement (bias + within-pass variation +
+        # the GPS's per-fix error), so it can be far wider than the bias's interval
+        f"Attitude-estimate error at any measurement <= {bound:.2f} deg (roll "
+        f"{axes['roll']:.2f}, pitch "
         f"{axes['pitch']:.2f}; {k:g}-sigma bound over {n_pass} passes"
         + ("; GPS offsets fitted where the beacons separate them" if n_fitted else "")
         + ")."

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from link_budget.frontend import FrontEnd
+from orvs import atomic
 from orvs.errors import OrvsError
 
 _MARKERS = {"rectified": "o", "lockin": "s"}
@@ -35,14 +36,11 @@ def _pyplot(out: Path) -> Any:
 def _save(plt: Any, fig: Any, out: Path) -> Path:
     """Write the figure through a temporary file and a rename (a reader never sees
     half a PNG) and close it."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
     try:
-        fig.savefig(tmp, dpi=140)
-        tmp.replace(out)
+        with atomic.replacing(out) as tmp:
+            fig.savefig(tmp, dpi=140)
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
     return out
 
 

@@ -21,10 +21,7 @@ makes the comparison paired.
 from __future__ import annotations
 
 import itertools
-import json
 import math
-import os
-import tempfile
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -335,14 +332,6 @@ def run_task(fe: FrontEnd, task: Task) -> list[dict[str, Any]]:
         ambient=task.ambient,
     )
     return [asdict(r) for r in res]
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=1, allow_nan=False, default=_json_default)
-    os.replace(tmp, path)
 
 
 def _json_default(o: Any) -> Any:

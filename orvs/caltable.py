@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from orvs import atomic
 from orvs.errors import OrvsError
 
 MAGIC = b"ORVC"
@@ -154,19 +154,9 @@ class CalTable:
         return cls(nx, ny, x0, x1, y0, y1, fov, tid, sid, nodes)
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write atomically (temp file in the same folder, then os.replace)."""
-        p = Path(path)
-        data = self.to_bytes()
-        fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, p)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        """Write atomically and flushed to the disk (:mod:`orvs.atomic`): a power cut
+        leaves the old table or the new one."""
+        atomic.write_bytes(Path(path), self.to_bytes(), fsync=True)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> CalTable:

@@ -33,11 +33,12 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
+
+from orvs import atomic
 
 PROGRESS_OPTION = "--no-progress"
 
@@ -388,20 +389,6 @@ def dumps(obj: Any) -> str:
     return json.dumps(jsonable(obj), indent=1, allow_nan=False)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write text to path through a temporary file and a rename, so a reader
-    never sees half a file and an interrupted run leaves the old one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def emit_json(args: argparse.Namespace, obj: Any) -> None:
     """The ``--json`` output: stdout, a file, or nothing without ``--json``."""
     dest = getattr(args, "json", None)
@@ -412,7 +399,7 @@ def emit_json(args: argparse.Namespace, obj: Any) -> None:
         sys.stdout.write(text)
         sys.stdout.flush()
     else:
-        write_atomic(Path(dest), text)
+        atomic.write_text(Path(dest), text)
         print(f"wrote {dest}", file=sys.stderr)
 
 

@@ -14,7 +14,6 @@ Simulators write frames here (from ``orvs.dsp`` plans) to feed the host port.
 
 from __future__ import annotations
 
-import os
 import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
+from orvs import atomic
 from orvs.errors import OrvsError
 
 MAGIC = b"ORVW"
@@ -109,17 +109,11 @@ class WindowWriter:
 
 
 def write_windows(path: str | Path, frames: Iterable[Frame], plan: int | None = None) -> None:
-    """Write a whole .orvw file atomically (temp file + os.replace)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            w = WindowWriter(fh, plan)
-            for f in frames:
-                w.write(f)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    """Write a whole .orvw file atomically (:mod:`orvs.atomic`)."""
+    with atomic.replacing(path) as tmp, open(tmp, "wb") as fh:
+        w = WindowWriter(fh, plan)
+        for f in frames:
+            w.write(f)
 
 
 def iter_windows(data: bytes, name: str = "<bytes>") -> tuple[WindowHeader, Iterator[Frame]]:

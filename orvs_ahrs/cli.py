@@ -4,13 +4,13 @@ calibration (magcal) and the Table 4.3 Monte Carlo bench (bench)."""
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from orvs import atomic
 from orvs import cliargs as C
 from orvs.errors import OrvsError
 
@@ -133,7 +133,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def _write_json(obj: Any, path: Path) -> None:
     """JSON-safe (NaN/inf to null, numpy and paths to Python), written atomically."""
-    C.write_atomic(path, C.dumps(obj) + "\n")
+    atomic.write_text(path, C.dumps(obj) + "\n")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -234,9 +234,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if err is not None:
             sd_deg = np.degrees(np.sqrt(np.diagonal(res.att_cov, axis1=1, axis2=2)))
             figs.append(str(plot_errors(res.t, err, sd_deg, out)))
-        tmp = out / "result.tmp.npz"
-        np.savez_compressed(tmp, t=res.t, q=res.q, att_cov=res.att_cov, bias=res.bias)
-        os.replace(tmp, out / "result.npz")
+        with atomic.replacing(out / "result.npz") as tmp:
+            np.savez_compressed(tmp, t=res.t, q=res.q, att_cov=res.att_cov, bias=res.bias)
         summary["files"] = [*figs, str(out / "result.npz"), str(out / "summary.json")]
         _write_json(summary, out / "summary.json")
     C.emit_json(args, summary)

@@ -261,9 +261,10 @@ def plot_magnitude(
         ax.legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("time (s)" if t is not None else "sample")
     fig.tight_layout()
-    import os
+    from orvs import atomic
 
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        with atomic.replacing(path) as tmp:
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)

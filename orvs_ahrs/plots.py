@@ -3,19 +3,18 @@ their spectra (Fig. 7.13), attitude error against truth for simulated flights.""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from orvs import atomic
 from orvs_ahrs.consistency import spectrum
 from orvs_ahrs.results import EkfResult
 
 
 def _save(fig: object, path: Path) -> Path:
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=100)  # type: ignore[attr-defined]
-    os.replace(tmp, path)
+    with atomic.replacing(path) as tmp:
+        fig.savefig(tmp, dpi=100)  # type: ignore[attr-defined]
     return path
 
 

@@ -15,15 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from orvs import atomic
 from orvs.errors import OrvsError
 from orvs_cal import models, record, table
 from orvs_cal.rig import Config
-
-
-def _atomic_json(path: Path, obj: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=float))
-    tmp.replace(path)
 
 
 def noiseless_ratios(
@@ -77,9 +72,7 @@ def fit_record(
     res = models.fit_all(cfg.bench, nx, ny, cal, held, order)
     tab = table.make_table(res.models[res.chosen], cal, plan.fov_half_rad, table_n)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "table.bin.tmp"
-    tmp.write_bytes(tab.to_bytes())
-    tmp.replace(out / "table.bin")
+    atomic.write_bytes(out / "table.bin", tab.to_bytes(), fsync=True)
     hax, hay = models.sensor_angles(cfg.bench, res.smooth.pose, held.x_mm, held.y_mm)
     tx, ty = table.lookup(tab, held.xm, held.ym)
     rec_err = np.degrees(np.hypot(tx - hax, ty - hay))
@@ -130,8 +123,8 @@ def fit_record(
             np.degrees(np.hypot(tx - held.truth_ax, ty - held.truth_ay)), noise
         )
         summary["heldout_noiseless"] = {"xm": sx.tolist(), "ym": sy.tolist()}
-    _atomic_json(out / "fit.json", summary)
-    _atomic_json(out / "model.json", res.smooth.params())
+    atomic.write_json(out / "fit.json", summary, default=float, allow_nan=True)
+    atomic.write_json(out / "model.json", res.smooth.params(), default=float, allow_nan=True)
     return summary
 
 

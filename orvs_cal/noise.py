@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from orvs import atomic
 from orvs.errors import OrvsError
 
 
@@ -63,10 +64,11 @@ def plot(path: Path, steps: list[dict[str, Any]], angle_rad: float) -> None:
     a.set_title(f"noise vs power density, >= {min(s['n'] for s in steps)} measurements/step")
     a.grid(True, which="both", alpha=0.3)
     a.legend(fontsize=8)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        with atomic.replacing(path) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    finally:
+        plt.close(fig)
 
 
 def power_for(steps: list[dict[str, Any]], target_deg: float = 0.1) -> float:

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from orvs import config
+from orvs import atomic, config
 from orvs.errors import OrvsError
 from orvs_cal.rig import Config, machine_target
 
@@ -73,9 +73,7 @@ class Plan:
             raise OrvsError(f"{where}: not a calibration plan ({exc})") from exc
 
     def save(self, path: Path) -> None:
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=1))
-        tmp.replace(path)
+        atomic.write_json(path, self.to_dict(), allow_nan=True)
 
     @staticmethod
     def load(path: Path) -> Plan:

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from orvs import atomic
+
 
 def _png(fig: Any) -> str:
     buf = io.BytesIO()
@@ -250,9 +252,7 @@ averaged over {settings.get("acquire", {}).get("samples")} measurements per poin
 <h2>Fitted bench pose and model</h2>{pose_t}{coef}
 <h2>Settings of the run</h2>{run_t}{cfg_tables}
 </body></html>"""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(doc)
-    tmp.replace(path)
+    atomic.write_text(path, doc)
 
 
 def _grbl(g: Any) -> str:

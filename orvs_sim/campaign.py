@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from orvs import atomic
+
 AIRFRAMES = {  # name -> mounting (roll, pitch) bias of its autopilot, deg
     "X8-alpha": (0.25, -0.15),
     "X8-bravo": (-0.35, 0.30),
@@ -166,7 +168,7 @@ def write_campaign(
         else:
             failed.append({"name": f["name"], "error": o.error})
     man = out / MANIFEST
-    _write_atomic(man, manifest_toml(ok, spec))
+    atomic.write_text(man, manifest_toml(ok, spec))
     return {"manifest": str(man), "flights": [f["name"] for f in ok], "failed": failed}
 
 
@@ -201,12 +203,6 @@ def manifest_toml(flights: list[dict[str, Any]], spec: CampaignSpec) -> str:
             "",
         ]
     return "\n".join(lines)
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    from orvs.cliargs import write_atomic
-
-    write_atomic(path, text)
 
 
 def spec_dict(spec: CampaignSpec) -> dict[str, Any]:

@@ -40,7 +40,7 @@ COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:
 
 def write(obj: dict[str, Any], out: Path) -> dict[str, str]:
     """Write the three outputs atomically; returns their paths."""
-    from orvs_validate.report import atomic_write
+    from orvs.atomic import write_bytes
 
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -48,11 +48,11 @@ def write(obj: dict[str, Any], out: Path) -> dict[str, str]:
         (PLOT_DATE, plot_by_date(obj)),
         (PLOT_META, plot_by_meta(obj)),
     ):
-        atomic_write(out / name, data)
+        write_bytes(out / name, data)
         paths[name.removesuffix(".png")] = str(out / name)
-    atomic_write(out / "campaign.html", page(obj))
+    write_bytes(out / "campaign.html", page(obj))
     paths["html"] = str(out / "campaign.html")
-    atomic_write(out / "campaign.json", json.dumps(obj, indent=1, allow_nan=False) + "\n")
+    write_bytes(out / "campaign.json", json.dumps(obj, indent=1, allow_nan=False) + "\n")
     paths["json"] = str(out / "campaign.json")
     return paths
 

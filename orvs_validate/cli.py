@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orvs import atomic
 from orvs import cliargs as C
 from orvs.errors import OrvsError
 
@@ -159,7 +160,7 @@ def _survey_template(args: argparse.Namespace) -> int:
     path: Path = args.path
     if path.exists() and not args.force:
         raise OrvsError(f"{path}: exists; give --force to overwrite it")
-    C.write_atomic(path, text)
+    atomic.write_text(path, text)
     print(f"wrote {path}", file=sys.stderr)
     return 0
 
@@ -385,7 +386,7 @@ def _plan_beacons(args: argparse.Namespace) -> int:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         bp.plot_layouts(infos, results, str(args.out / "plan.png"))
-        C.write_atomic(args.out / "plan.json", C.dumps(out) + "\n")
+        atomic.write_text(args.out / "plan.json", C.dumps(out) + "\n")
 
     def text() -> str:
         lines = [

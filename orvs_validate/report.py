@@ -15,33 +15,17 @@ import base64
 import dataclasses
 import html
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from orvs import atomic
 from orvs_validate.analysis import MODES, Analysis, Samples
 
 D = np.degrees
 GRID_ROWS = 8  # passes per grid page
-
-
-def atomic_write(path: Path, data: bytes | str) -> None:
-    """Write via a temporary file in the same folder and os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    b = data.encode() if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(b)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _save(fig: Any, path: Path) -> None:
@@ -49,7 +33,7 @@ def _save(fig: Any, path: Path) -> None:
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
-    atomic_write(path, buf.getvalue())
+    atomic.write_bytes(path, buf.getvalue())
 
 
 def _angle_axes(
@@ -315,13 +299,13 @@ the grid uses {min(a.expected_deg)} deg for both as Fig. 7.9 does).
 Bound per sample |d| + σ + G (d = e + n + g), maximum over the pass and the flight.</p>
 </body></html>"""
     path = out / "report.html"
-    atomic_write(path, body)
+    atomic.write_bytes(path, body)
     return path
 
 
 def write_json(summary: dict[str, Any], out: Path) -> Path:
     p = out / "summary.json"
-    atomic_write(p, json.dumps(summary, indent=1, default=_json_default))
+    atomic.write_bytes(p, json.dumps(summary, indent=1, default=_json_default))
     return p
 
 

@@ -11,7 +11,8 @@ where the one source is.
 - quaternion -> DCM: orvs.geometry.quat_to_dcm;
 - host-port binary: orvs.resources.host_binary(), environment ORVS_HOST only;
 - stage gain ratio: derived by orvs_fw/core/gen_board_header.py, never typed;
-- beacon measurement model: orvs_sim/beacon.py, FOV from the board file.
+- beacon measurement model: orvs_sim/beacon.py, FOV from the board file;
+- atomic file writes: orvs.atomic.
 """
 
 from __future__ import annotations
@@ -525,3 +526,32 @@ def test_one_gravity_constant() -> None:
             if isinstance(node, ast.Constant) and node.value in (9.80665, 9.81, 9.8):
                 found.append(f"{rel}:{node.lineno}")
     assert found == [], "gravity typed again; use orvs.geometry.GRAVITY_M_S2"
+
+
+# os.replace elsewhere is not a file write: a growing recording's final rename
+# (monitor), the binding's build step (runs before the package exists), a pty's
+# symlink, rerun's own recording; the firmware's build scripts (orvs_fw/) run
+# standalone under CMake, without the package
+ATOMIC_EXEMPT = {
+    "orvs/atomic.py", "orvs/fwtool/monitor.py", "orvs/dsp_build.py",
+    "orvs_sim/cnc/ptyport.py", "orvs_validate/replay.py",
+}  # fmt: skip
+
+
+def test_one_atomic_write() -> None:
+    """Temp file + rename is written once, in orvs.atomic."""
+    bad = [
+        f"{rel}:{n.lineno}"
+        for rel, tree, _ in _trees()
+        if rel not in ATOMIC_EXEMPT and not rel.startswith(("tests/", "orvs_fw/"))
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call)
+        and isinstance(n.func, ast.Attribute)
+        and (
+            (n.func.attr == "replace" and isinstance(n.func.value, ast.Name)
+             and n.func.value.id == "os")
+            or (n.func.attr in ("replace", "rename") and isinstance(n.func.value, ast.Name)
+                and "tmp" in n.func.value.id)
+        )
+    ]  # fmt: skip
+    assert not bad, "atomic writes are orvs.atomic (replacing, write_*):\n" + "\n".join(bad)

@@ -10,7 +10,6 @@ Written to a temporary file and moved into place.
 
 from __future__ import annotations
 
-import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from orvs import atomic
 
 ArrayF = npt.NDArray[np.float64]
 EPOCH_S = 1_773_000_000.0  # receive clock (unix s) at autopilot boot
@@ -39,10 +40,8 @@ def write_tlog(path: Path, streams: list[Stream], epoch_s: float = EPOCH_S) -> i
     index = np.concatenate([np.arange(len(s.t_rx)) for s in streams])
     order = np.argsort(t, kind="stable")
     usec = np.round((t[order] + epoch_s) * 1e6).astype(np.int64)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
     pack_t = struct.Struct(">Q").pack
-    with open(tmp, "wb") as f:
+    with atomic.replacing(path) as tmp, open(tmp, "wb") as f:
         buf: list[bytes] = []
         for j, k, i in zip(
             usec.tolist(), which[order].tolist(), index[order].tolist(), strict=True
@@ -53,7 +52,6 @@ def write_tlog(path: Path, streams: list[Stream], epoch_s: float = EPOCH_S) -> i
                 f.write(b"".join(buf))
                 buf.clear()
         f.write(b"".join(buf))
-    os.replace(tmp, path)
     return len(order)
 
 

@@ -128,17 +128,6 @@ def clock_tolerance(fe: FrontEnd, clock: str) -> float:
     return bc.frequency_tolerance if clock == "crystal" else bc.rc_frequency_tolerance
 
 
-def _core_frame(dsp: Any, w: Any) -> Any:
-    return dsp.Frame(
-        w.t0_us,
-        w.seq,
-        np.asarray(w.channel, np.uint8),
-        np.asarray(w.value, np.uint16),
-        np.asarray(w.t_ns, np.uint32),
-        w.flags,
-    )
-
-
 def core_ratios(fe: FrontEnd, frames: Sequence[Any], freqs_hz: Sequence[float]) -> ArrayF:
     """Per frame and beacon the ratios (Xm, Ym) from the core's joint fit
     (``orvs.dsp.lockin_multi`` on each axis's pair, the stage the core's plan
@@ -150,7 +139,7 @@ def core_ratios(fe: FrontEnd, frames: Sequence[Any], freqs_hz: Sequence[float]) 
     dsp = _dsp()
     out = np.full((len(frames), len(freqs_hz), 2), np.nan)
     for i, w in enumerate(frames):
-        cf = _core_frame(dsp, w)
+        cf = w.to_core()
         for k, pair in enumerate(_axis_channels(w, fe).values()):
             if pair is None:
                 continue

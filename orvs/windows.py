@@ -68,6 +68,13 @@ class Frame:
         """From an ``orvs.dsp.Frame`` (e.g. what ``Core.acquire`` returns)."""
         return cls(int(f.t0_us), int(f.seq), f.t_ns, f.values, f.channels, int(f.flags))
 
+    def to_core(self) -> Any:
+        """As an ``orvs.dsp.Frame``, for the core's functions (the inverse of
+        :meth:`from_core`)."""
+        from orvs import dsp
+
+        return dsp.Frame(self.t0_us, self.seq, self.channel, self.value, self.t_ns, self.flags)
+
 
 @dataclass
 class WindowHeader:

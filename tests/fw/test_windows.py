@@ -50,3 +50,14 @@ def test_reader_errors_name_the_byte(synth, mutate, message) -> None:
     with pytest.raises(OrvsError, match=message):
         _, it = windows.iter_windows(mutate(data), "w.orvw")
         list(it)
+
+
+def test_frame_to_core_and_back() -> None:
+    """windows.Frame <-> orvs.dsp.Frame: the one conversion each way, field for field."""
+    w = windows.Frame(12, 3, [0, 10638], [100, 65000], [1, 2], flags=1)
+    c = w.to_core()
+    assert (c.t0_us, c.seq, c.flags) == (12, 3, 1)
+    assert c.channels.tolist() == [1, 2] and c.values.tolist() == [100, 65000]
+    back = windows.Frame.from_core(c)
+    assert back.t_ns.tolist() == [0, 10638] and back.value.tolist() == [100, 65000]
+    assert back.channel.tolist() == [1, 2] and (back.t0_us, back.seq, back.flags) == (12, 3, 1)

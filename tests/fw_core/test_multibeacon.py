@@ -34,17 +34,6 @@ def fe() -> Any:
     return load_frontend()
 
 
-def core_frame(dsp: Any, w: Any) -> Any:
-    return dsp.Frame(
-        w.t0_us,
-        w.seq,
-        np.asarray(w.channel, np.uint8),
-        np.asarray(w.value, np.uint16),
-        np.asarray(w.t_ns, np.uint32),
-        w.flags,
-    )
-
-
 def fs_channel(fe: Any) -> float:
     """Per-channel sample rate of the simultaneous plan [Hz], from a synthesized frame."""
     fr, _ = mb.synth_windows(fe, [mb.BeaconSpec(0, 1000.0, P_WEAK)], n_frames=1, noise=False)
@@ -77,7 +66,7 @@ def specs(freqs: list[float], powers: list[float], rng: np.random.Generator, tol
 def angles(dsp: Any, frame: Any, freqs: list[float], b: int = 0) -> tuple[float, float, Any]:
     """Beacon b's nominal angles [deg] (X, Y) and its X pair estimate."""
     cfg = dsp.CoreConfig.default()
-    cf = core_frame(dsp, frame)
+    cf = frame.to_core()
     ex = dsp.lockin_multi(cf, 1, 2, freqs)[0][b]
     ey = dsp.lockin_multi(cf, 3, 4, freqs)[0][b]
     ax = math.degrees(dsp.nominal_angle(cfg, (ex.amp[0] - ex.amp[1]) / (ex.amp[0] + ex.amp[1])))
@@ -161,7 +150,7 @@ def _snr_per_beacon(dsp: Any, frames: list, freqs: list[float]) -> tuple[np.ndar
     it, so the thresholds are min_snr and GUARD_LIMIT."""
     a, v, g = [], [], []
     for w in frames:
-        e, guard = dsp.lockin_multi(core_frame(dsp, w), 1, 2, freqs)
+        e, guard = dsp.lockin_multi(w.to_core(), 1, 2, freqs)
         a.append([x.amp[0] + x.amp[1] for x in e])
         v.append([x.noise_var for x in e])
         g.append(guard)

@@ -68,14 +68,7 @@ def test_distance_through_the_core_within_1_percent_at_40m(dsp) -> None:
     cfg = dsp.CoreConfig.default()
     got = []
     for w, tr in zip(frames, truth, strict=True):
-        f = dsp.Frame(
-            w.t0_us,
-            w.seq,
-            np.asarray(w.channel, np.uint8),
-            np.asarray(w.value, np.uint16),
-            np.asarray(w.t_ns, np.uint32),
-            w.flags,
-        )
+        f = w.to_core()
         true_f = [b["true_frequency_hz"] for b in tr["beacons"]]
         ex, _ = dsp.lockin_multi(f, 1, 2, true_f)
         ey, _ = dsp.lockin_multi(f, 3, 4, true_f)

@@ -92,30 +92,6 @@ class FitResult:
     pass_mid_s: ArrayF = field(default_factory=lambda: np.zeros(0))
 
 
-def _jacobians(
-    q: ArrayF, p_ant: ArrayF, survey: Survey, bias: ArrayF, off: ArrayF
-) -> tuple[ArrayF, ArrayF, ArrayF]:
-    """Predicted angles (n, 2) at (bias, offsets) and the Jacobians
-    A = d/d(bias) (n, 2, 3) and J = d/d(offset) (n, 2, 3), central differences."""
-
-    def pred(b: ArrayF, o: ArrayF) -> ArrayF:
-        px, py, _ = predict_angles(apply_bias(q, b[0], b[1], b[2]), p_ant, survey, o)
-        return np.stack([px, py], -1)
-
-    p0 = pred(bias, off)
-    a = np.empty((len(q), 2, 3))
-    j = np.empty((len(q), 2, 3))
-    hb, ho = 1e-4, 0.05
-    for k in range(3):
-        e = np.zeros(3)
-        e[k] = hb
-        # the prediction with bias b removed: d pred / d b = -(d measured-model / d b)
-        a[:, :, k] = (pred(bias + e, off) - pred(bias - e, off)) / (2 * hb)
-        e[k] = ho
-        j[:, :, k] = (pred(bias, off + e) - pred(bias, off - e)) / (2 * ho)
-    return p0, a, j
-
-
 def joint_fit(
     q: ArrayF,
     p_ant: ArrayF,
@@ -155,7 +131,7 @@ def joint_fit(
 
     def linearise(x: ArrayF) -> tuple[ArrayF, ArrayF, ArrayF, npt.NDArray[np.bool_]]:
         b, o = x[:3], x[3:].reshape(n_pass, 3)
-        p0, a, j = _jacobians(q, p_ant, survey, b, o[pass_id])
+        p0, a, j = _jacobians(q, p_ant, survey, np.broadcast_to(b, (len(q), 3)), o[pass_id])
         r = meas - p0  # (n, 2)
         fin = np.asarray(
             np.isfinite(r).all(1) & np.isfinite(a).all((1, 2)) & np.isfinite(j).all((1, 2)), bool
@@ -406,10 +382,12 @@ def _predict_per_sample(
     return np.stack([px, py], -1)
 
 
-def _jacobians_per_sample(
+def _jacobians(
     q: ArrayF, p_ant: ArrayF, survey: Survey, att: ArrayF, gps: ArrayF
 ) -> tuple[ArrayF, ArrayF, ArrayF]:
-    """As :func:`_jacobians`, about a per-sample attitude (n, 3) and GPS (n, 3) correction."""
+    """Predicted angles (n, 2) about a per-sample attitude correction (n, 3: roll,
+    pitch, yaw removed) and GPS offset (n, 3, m NED), and the Jacobians
+    A = d/d(attitude) (n, 2, 3) and J = d/d(offset) (n, 2, 3), central differences."""
     p0 = _predict_per_sample(q, p_ant, survey, att, gps)
     a = np.empty((len(q), 2, 3))
     j = np.empty((len(q), 2, 3))
@@ -451,7 +429,7 @@ def model_fit(
     sol = None
     for it in range(ITERATIONS + 2):
         att, gps, _b = em.unpack(x, lay, t, pass_id)
-        p0, a, j = _jacobians_per_sample(q, p_ant, survey, att, gps)
+        p0, a, j = _jacobians(q, p_ant, survey, att, gps)
         r = meas - p0
         fin = np.asarray(
             np.isfinite(r).all(1) & np.isfinite(a).all((1, 2)) & np.isfinite(j).all((1, 2)), bool

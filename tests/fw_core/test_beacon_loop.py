@@ -29,7 +29,7 @@ assert _spec is not None and _spec.loader is not None
 _mbt = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_mbt)
 DIRS, P_WEAK, TOL = _mbt.DIRS, _mbt.P_WEAK, _mbt.TOL
-core_frame, locked_plan, specs = _mbt.core_frame, _mbt.locked_plan, _mbt.specs
+locked_plan, specs = _mbt.locked_plan, _mbt.specs
 
 IDS = (11, 22, 33, 44)
 
@@ -48,7 +48,7 @@ def run(dsp: Any, cfg: Any, frames: list) -> list:
     core = dsp.Core(cfg)
     out = []
     for w in frames:
-        out += core.process_beacons(core_frame(dsp, w))
+        out += core.process_beacons(w.to_core())
     return out
 
 
@@ -72,8 +72,8 @@ def test_without_table_it_is_process_frame(dsp, fe) -> None:
     cfg = dsp.CoreConfig.default().replace(beacon_hz=freqs[0])
     a, b = dsp.Core(cfg), dsp.Core(cfg)
     for w in fr:
-        m1 = a.process(core_frame(dsp, w))
-        m2 = b.process_beacons(core_frame(dsp, w))
+        m1 = a.process(w.to_core())
+        m2 = b.process_beacons(w.to_core())
         assert m1 is not None and len(m2) == 1
         d1, d2 = dataclasses.asdict(m1), dataclasses.asdict(m2[0])
         assert d1.pop("amp").tobytes() == d2.pop("amp").tobytes()
@@ -231,7 +231,7 @@ def test_frequency_tracked_within_tolerance(dsp, fe) -> None:
     core = dsp.Core(table_config(dsp, freqs))
     out = []
     for w in fr:
-        out += core.process_beacons(core_frame(dsp, w))
+        out += core.process_beacons(w.to_core())
     for b in range(1, 4):
         true = sp[b].true_frequency_hz
         got = core.beacon_freqs_hz[b]

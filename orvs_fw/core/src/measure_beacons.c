@@ -183,33 +183,12 @@ static void output_beacon(const orvs_config_t *cfg, const orvs_caltable_t *table
             status |= i ? ORVS_ST_NO_SIGNAL_Y : ORVS_ST_NO_SIGNAL_X;
         sig_xm[i] = orvs_ratio_sigma(amp[2 * i], amp[2 * i + 1], noise[i]);
     }
-    float ang_x = orvs_nominal_angle(cfg, xm[0]), ang_y = orvs_nominal_angle(cfg, xm[1]);
-    if (table != NULL) {
-        float tx = ang_x, ty = ang_y;
-        if (orvs_caltable_lookup(table, xm[0], xm[1], &tx, &ty) == 0u) {
-            ang_x = tx;
-            ang_y = ty;
-        } else {
-            status |= ORVS_ST_OUT_OF_RANGE;
-        }
-    } else {
-        status |= ORVS_ST_UNCALIBRATED;
-        if (st->table_error != 0)
-            status |= ORVS_ST_TABLE_CORRUPT;
-    }
+    float ang_x, ang_y;
+    ratio_angles(cfg, table, st->table_error, xm, &ang_x, &ang_y, &status);
     if (!freq_locked(cfg, b, bs))
         status |= ORVS_ST_FREQ_UNLOCKED;
     const float n = (float)st->mb.acc_n;
-    for (int c = 0; c < 4; c++)
-        out->amp[c] = amp[c];
-    out->xm = finite_or(xm[0], 0.0f, &status);
-    out->ym = finite_or(xm[1], 0.0f, &status);
-    out->angle_x = finite_or(ang_x, 0.0f, &status);
-    out->angle_y = finite_or(ang_y, 0.0f, &status);
-    out->snr_x = finite_or(snr[0], 0.0f, &status);
-    out->snr_y = finite_or(snr[1], 0.0f, &status);
-    out->sigma_x = finite_or(orvs_angle_sigma(cfg, out->xm, sig_xm[0]), ORVS_SIGMA_MAX, &status);
-    out->sigma_y = finite_or(orvs_angle_sigma(cfg, out->ym, sig_xm[1]), ORVS_SIGMA_MAX, &status);
+    fill_axes(cfg, amp, xm, ang_x, ang_y, snr, sig_xm, out, &status);
     out->freq_hz = finite_or(bs->acc_freq_hz / n, cfg->beacons.freq_hz[b], &status);
     out->xy_skew_us = finite_or(st->mb.acc_skew_us / n, 0.0f, &status);
     const float dt = st->mb.acc_dt_us / n;

@@ -1,6 +1,7 @@
 /* What the single-beacon loop (measure.c) and the several-beacon loop
  * (measure_beacons.c) share: the per-axis stage choice, the detection
- * threshold, SNR, the finiteness guard and the bad-config measurement. Private
+ * threshold, SNR, the finiteness guard, the bad-config measurement, the
+ * calibrated angles and the output's per-axis fields. Private
  * to the core; static inline so each loop compiles them as its own (measure.c's
  * code is what it was before the split: the firmware-rate budget). */
 #ifndef ORVS_MEASURE_PRIV_H
@@ -118,6 +119,48 @@ static inline void bad_config(const orvs_state_t *st, const orvs_config_t *cfg, 
     out->estimator = cfg->estimator;
     out->plan = cfg->plan;
     out->windows = 1u;
+}
+
+/* The angles of the ratios xm[0..1] [rad]: through the calibration table when
+ * there is one (OUT_OF_RANGE: the nominal model's angles stay), else the nominal
+ * lens model (UNCALIBRATED; TABLE_CORRUPT when a table was offered and refused). */
+static inline void ratio_angles(const orvs_config_t *cfg, const orvs_caltable_t *table,
+                                int32_t table_error, const float xm[2], float *ang_x,
+                                float *ang_y, uint32_t *status)
+{
+    *ang_x = orvs_nominal_angle(cfg, xm[0]);
+    *ang_y = orvs_nominal_angle(cfg, xm[1]);
+    if (table != NULL) {
+        float tx = *ang_x, ty = *ang_y;
+        if (orvs_caltable_lookup(table, xm[0], xm[1], &tx, &ty) == 0u) {
+            *ang_x = tx;
+            *ang_y = ty;
+        } else {
+            *status |= ORVS_ST_OUT_OF_RANGE;
+        }
+    } else {
+        *status |= ORVS_ST_UNCALIBRATED;
+        if (table_error != 0)
+            *status |= ORVS_ST_TABLE_CORRUPT;
+    }
+}
+
+/* The output fields both loops fill alike (amplitudes, ratios, angles, SNR,
+ * sigma), each guarded finite. */
+static inline void fill_axes(const orvs_config_t *cfg, const float amp[4], const float xm[2],
+                             float ang_x, float ang_y, const float snr[2], const float sig_xm[2],
+                             orvs_measurement_t *out, uint32_t *status)
+{
+    for (int c = 0; c < 4; c++)
+        out->amp[c] = amp[c];
+    out->xm = finite_or(xm[0], 0.0f, status);
+    out->ym = finite_or(xm[1], 0.0f, status);
+    out->angle_x = finite_or(ang_x, 0.0f, status);
+    out->angle_y = finite_or(ang_y, 0.0f, status);
+    out->snr_x = finite_or(snr[0], 0.0f, status);
+    out->snr_y = finite_or(snr[1], 0.0f, status);
+    out->sigma_x = finite_or(orvs_angle_sigma(cfg, out->xm, sig_xm[0]), ORVS_SIGMA_MAX, status);
+    out->sigma_y = finite_or(orvs_angle_sigma(cfg, out->ym, sig_xm[1]), ORVS_SIGMA_MAX, status);
 }
 
 #endif

@@ -123,7 +123,12 @@ def _scan(path: Path, wanted: set[str], indexed: bool, progress: bool) -> tuple[
     except OrvsError:
         raise
     except Exception as exc:
-        raise OrvsError(f"{path}: cannot open as a MAVLink tlog ({exc})") from exc
+        # pymavlink's mmap reader indexes every frame as it opens the file and
+        # can trip over bytes that only look like frames (random data: an
+        # AttributeError on a None message): the file holds no tlog it can read
+        raise OrvsError(
+            f"{path}: not a tlog: pymavlink cannot index its frames ({type(exc).__name__}: {exc})"
+        ) from exc
     use_index = indexed and callable(getattr(conn, "skip_to_type", None))
     rows: dict[str, list[tuple[float, ...]]] = {k: [] for k in WANTED}
     rxs: dict[str, list[float]] = {k: [] for k in WANTED}

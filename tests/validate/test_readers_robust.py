@@ -3,6 +3,8 @@ random and headers-only files named for what they are."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -156,3 +158,19 @@ def test_tlog_zero_fix_is_dropped_and_counted(tmp_path):
     log = read_log(out, progress=False, raw=False)
     assert any("3 GPS_RAW_INT 3-D fixes at lat/lon 0,0 dropped" in n for n in log.notes)
     assert len(log.position["GPS_RAW_INT"].t) == n_gps - 3
+
+
+def test_bytes_that_break_pymavlinks_index_are_not_a_tlog(tmp_path: Path) -> None:
+    """Random bytes whose look-alike frames make pymavlink's mmap index raise as it
+    opens the file (seed 36: an AttributeError inside pymavlink) are named as
+    not a tlog, like any other random file (the campaign test's bad flight drew
+    such bytes about one run in three)."""
+    import random
+
+    from orvs.readers.tlog import read_tlog
+
+    r = random.Random(36)
+    p = tmp_path / "noise.tlog"
+    p.write_bytes(bytes(r.getrandbits(8) for _ in range(30000)))
+    with pytest.raises(OrvsError, match=r"noise\.tlog: not a tlog: pymavlink cannot index"):
+        read_tlog(p, progress=False)
